@@ -1,0 +1,144 @@
+"""Heuristic strategies (what the paper says is done today), run through the same simulator as the
+MPC: constant cruise speed, a cabin thermostat, and one of three battery pre-heat rules. Also the
+speed-trace follower used by drive cycles."""
+from __future__ import annotations
+
+import math
+
+from . import controllers
+from .params import Params
+from .plant import Command, PlantState
+from .scenario import Scenario
+from .vehicle import resistive_force_N
+
+CABIN_THERMOSTAT_K = 295.15
+SPEED_TIME_CONSTANT_S = 2.0
+PREHEAT_SAFETY = 1.25
+
+
+def tracking_force_N(params: Params, state: PlantState, target_mps: float, grade: float,
+                     time_constant_s: float) -> float:
+    """Feed-forward of the road load at the target speed plus a first-order speed correction."""
+    v = params.vehicle
+    return resistive_force_N(v, target_mps, grade) + v.mass_kg * (target_mps - state.speed_mps) / time_constant_s
+
+
+class _Heuristic:
+    """Cruise at the constant speed that meets the deadline; cabin thermostat; battery rule."""
+
+    name = "heuristic"
+    description = ""
+
+    def __init__(self, cabin_setpoint_K: float = CABIN_THERMOSTAT_K):
+        self.cabin_setpoint_K = cabin_setpoint_K
+        self.notes: list[str] = []
+
+    def reset(self, params: Params, scenario: Scenario, dt: float) -> None:
+        self.params, self.scenario, self.dt = params, scenario, dt
+        self.notes = []
+        if scenario.destination_m is not None and scenario.deadline_s is not None:
+            need = (scenario.destination_m - scenario.initial.position_m) / scenario.deadline_s
+            self.cruise_mps = min(max(need, scenario.speed_min_mps), scenario.speed_max_mps)
+        else:
+            self.cruise_mps = scenario.initial.speed_mps
+        self._reset_rule()
+
+    def _reset_rule(self) -> None:
+        pass
+
+    def battery_setpoint_K(self, state: PlantState) -> float:
+        return state.battery_temp_K  # no heating
+
+    def _full_heat_K(self, state: PlantState) -> float:
+        return controllers.battery_setpoint_for_current_K(
+            self.params.controllers, state.battery_temp_K, self.params.battery.heater_max_current_A)
+
+    def _thermostat_in_window_K(self, state: PlantState) -> float:
+        """Bang-bang: full heater below the window's lower edge + 0.5 K, off above it."""
+        lo, _ = self.scenario.battery_window_K
+        return self._full_heat_K(state) if state.battery_temp_K < lo + 0.5 else state.battery_temp_K
+
+    def command(self, state: PlantState) -> Command:
+        grade = self.scenario.grade(state.position_m)
+        force = tracking_force_N(self.params, state, self.cruise_mps, grade, SPEED_TIME_CONSTANT_S)
+        return Command(force, self.battery_setpoint_K(state), self.cabin_setpoint_K)
+
+    def solver_stats(self):
+        return None
+
+
+class PropulsionPriority(_Heuristic):
+    """(a) Constant cruise, cabin thermostat, the battery heated only at the charger."""
+
+    name = "propulsion-priority"
+    description = "constant cruise speed, cabin thermostat at 295.15 K, battery heated only after arrival"
+
+
+class HeatFromStart(_Heuristic):
+    """(b) Constant cruise, cabin thermostat, battery heater at full power from the start, then a
+    bang-bang thermostat that keeps it in its window."""
+
+    name = "heat-from-start"
+    description = "constant cruise speed, cabin thermostat, battery heater at full power from the start"
+
+    def battery_setpoint_K(self, state: PlantState) -> float:
+        return self._thermostat_in_window_K(state)
+
+
+class DistancePreheat(_Heuristic):
+    """(c) Constant cruise, cabin thermostat; full battery heating once the remaining distance falls
+    below a threshold. By default the threshold is the distance covered at cruise speed while the
+    lumped pack model heats from its start temperature to the window at full power, times 1.25."""
+
+    name = "distance-preheat"
+    description = "constant cruise speed, cabin thermostat, full battery heating below a remaining distance"
+
+    def __init__(self, threshold_m: float | None = None, cabin_setpoint_K: float = CABIN_THERMOSTAT_K):
+        super().__init__(cabin_setpoint_K)
+        self.threshold_m = threshold_m
+
+    def _reset_rule(self) -> None:
+        self.started = False
+        if self.threshold_m is None:
+            self.threshold_used_m = self.cruise_mps * self.heating_time_estimate_s()
+        else:
+            self.threshold_used_m = self.threshold_m
+        self.notes.append(f"distance-preheat threshold: {self.threshold_used_m:.0f} m before the destination")
+
+    def heating_time_estimate_s(self) -> float:
+        """Time for the lumped pack at full heater power to reach the window's lower edge + 0.5 K,
+        at the scenario's mean ambient (closed form of the first-order model), times 1.25."""
+        b = self.params.battery
+        lo, _ = self.scenario.battery_window_K
+        amb = float(self.scenario.ambient_K.mean_over(0.0, self.scenario.deadline_s or 600.0))
+        C, UA, P = b.heat_capacity_pack_JpK, b.ua_pack_WpK, b.heater_max_power_W
+        t_inf = amb + P / UA
+        target = lo + 0.5
+        t0 = self.scenario.initial.battery_temp_K
+        if t_inf <= target:
+            return math.inf
+        return PREHEAT_SAFETY * C / UA * math.log((t_inf - t0) / (t_inf - target))
+
+    def battery_setpoint_K(self, state: PlantState) -> float:
+        remaining = self.scenario.destination_m - state.position_m
+        if remaining <= self.threshold_used_m:
+            self.started = True
+        return self._thermostat_in_window_K(state) if self.started else state.battery_temp_K
+
+
+class SpeedTraceFollower(_Heuristic):
+    """Follows a drive cycle's speed trace: road-load feed-forward at the next second's target
+    speed plus a one-step (deadbeat) correction; cabin thermostat; no battery heating."""
+
+    name = "speed-trace"
+    description = "drive-cycle speed trace follower, cabin thermostat"
+
+    def command(self, state: PlantState) -> Command:
+        trace = self.scenario.speed_trace
+        target = trace(state.time_s + self.dt)
+        grade = self.scenario.grade(state.position_m)
+        force = tracking_force_N(self.params, state, target, grade, self.dt)
+        return Command(force, state.battery_temp_K, self.cabin_setpoint_K)
+
+
+BASELINES = {cls.name: cls for cls in (PropulsionPriority, HeatFromStart, DistancePreheat)}

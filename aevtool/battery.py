@@ -1,0 +1,127 @@
+"""Battery: first-order equivalent circuit per cell (paper eq. 8-10), pack of n_s x n_p identical
+cells, lumped cell thermal model (eq. 11) and a pack-level resistive heater.
+
+Per cell (subscript-free quantities below are per cell unless named `pack`):
+    dSoC/dt = -I / Q,   dV_c/dt = -V_c / (R1 C1) + I / C1                     (eq. 8)
+    V_t = OCV(SoC) - V_c - I R0                                              (eq. 9-10)
+    m cp dT/dt = Q_gen + P_heater / N_cells - h A (T - T_amb)                (eq. 11)
+with Q_gen = I^2 R0 + V_c^2 / R1 (the heat released in the two resistors; V_c I would count the
+energy stored in C1 as heat). The heater is one resistance R_h fed from the pack, P = I_h^2 R_h
+(docs/paper-deviations.md: the paper's per-cell thermal numbers scaled to the pack).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+from importlib import resources
+
+import numpy as np
+
+from .params import BatteryParams
+
+
+class PowerLimitError(ValueError):
+    """The pack cannot deliver the requested power."""
+
+
+@dataclass(frozen=True)
+class OCVCurve:
+    soc: np.ndarray
+    ocv_V: np.ndarray
+
+    def __call__(self, soc: float) -> float:
+        return float(np.interp(soc, self.soc, self.ocv_V))
+
+
+@lru_cache(maxsize=4)
+def load_ocv(table: str) -> OCVCurve:
+    """Load an OCV(SoC) table shipped in ``aevtool/data`` (columns soc, ocv_V)."""
+    path = resources.files("aevtool") / "data" / table
+    if not path.is_file():
+        raise FileNotFoundError(f"battery.ocv_table: no table {table!r} in aevtool/data")
+    import pandas as pd
+
+    with path.open() as f:
+        data = pd.read_csv(f, comment="#")
+    soc, ocv = data["soc"].to_numpy(float), data["ocv_V"].to_numpy(float)
+    if np.any(np.diff(soc) <= 0) or np.any(np.diff(ocv) < 0):
+        raise ValueError(f"OCV table {table!r} must be increasing in soc and non-decreasing in OCV")
+    return OCVCurve(soc, ocv)
+
+
+class Battery:
+    """Cell-level equations plus the pack's topology; stateless (the state lives in the plant)."""
+
+    def __init__(self, p: BatteryParams):
+        self.p = p
+        self.ocv = load_ocv(p.ocv_table)
+        self.n_cells = p.n_cells
+        self.tau_s = p.r1_ohm * p.c1_F
+        # Plain-float copy of the table for the hot path.
+        self._soc = self.ocv.soc.tolist()
+        self._ocv = self.ocv.ocv_V.tolist()
+
+    def ocv_V(self, soc: float) -> float:
+        """Cell OCV, linear interpolation of the measured table (clamped at its ends)."""
+        s, v = self._soc, self._ocv
+        if soc <= s[0]:
+            return v[0]
+        if soc >= s[-1]:
+            return v[-1]
+        lo, hi = 0, len(s) - 1
+        while hi - lo > 1:
+            mid = (lo + hi) // 2
+            if s[mid] <= soc:
+                lo = mid
+            else:
+                hi = mid
+        w = (soc - s[lo]) / (s[hi] - s[lo])
+        return v[lo] + w * (v[hi] - v[lo])
+
+    def max_cell_power_W(self, soc: float, vc_V: float) -> float:
+        """Largest power a cell can deliver (the vertex of P = (E - I R0) I, E = OCV - V_c)."""
+        e = self.ocv_V(soc) - vc_V
+        return e * e / (4.0 * self.p.r0_ohm)
+
+    def cell_current_A(self, soc: float, vc_V: float, cell_power_W: float) -> float:
+        """Exact solution of P = V_t(I) I = (OCV - V_c - I R0) I for the cell current (the root on
+        the stable, low-current branch). Raises :class:`PowerLimitError` beyond the maximum."""
+        e = self.ocv_V(soc) - vc_V
+        r0 = self.p.r0_ohm
+        disc = e * e - 4.0 * r0 * cell_power_W
+        if disc < 0.0:
+            raise PowerLimitError(
+                f"cell power {cell_power_W:.1f} W exceeds the maximum {e * e / (4 * r0):.1f} W "
+                f"at SoC {soc:.3f}"
+            )
+        # 2P / (e + sqrt(disc)) is the same root as (e - sqrt(disc)) / (2 R0), without cancellation.
+        return 2.0 * cell_power_W / (e + math.sqrt(disc))
+
+    def terminal_V(self, soc: float, vc_V: float, cell_current_A: float) -> float:
+        return self.ocv_V(soc) - vc_V - cell_current_A * self.p.r0_ohm
+
+    def joule_heat_cell_W(self, vc_V: float, cell_current_A: float) -> float:
+        return cell_current_A * cell_current_A * self.p.r0_ohm + vc_V * vc_V / self.p.r1_ohm
+
+    def electrical_derivatives(self, vc_V: float, cell_current_A: float) -> tuple[float, float]:
+        """(dSoC/dt, dV_c/dt) of eq. (8)."""
+        p = self.p
+        return -cell_current_A / p.capacity_As, -vc_V / self.tau_s + cell_current_A / p.c1_F
+
+    def thermal_derivative_Kps(self, temp_K: float, ambient_K: float, joule_cell_W: float,
+                               heater_pack_W: float) -> float:
+        """dT/dt of eq. (11) for one cell, the pack heater's power shared evenly by all cells."""
+        p = self.p
+        q = joule_cell_W + heater_pack_W / self.n_cells - p.cell_htc_WpM2K * p.cell_area_m2 * (temp_K - ambient_K)
+        return q / (p.cell_mass_kg * p.cell_cp_JpkgK)
+
+    def pack_current_A(self, cell_current_A: float) -> float:
+        return cell_current_A * self.p.n_parallel
+
+    def pack_voltage_V(self, cell_voltage_V: float) -> float:
+        return cell_voltage_V * self.p.n_series
+
+    def heater_power_W(self, heater_current_A: float) -> float:
+        """E_heater = I_h^2 R_h (eq. 11), pack level."""
+        return heater_current_A * heater_current_A * self.p.heater_resistance_ohm

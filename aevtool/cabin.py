@@ -1,0 +1,35 @@
+"""Cabin air thermal model (paper eq. 3) with an optional lumped interior mass.
+
+m_air cp dT_c/dt = -UA (T_c - T_amb) + m_dot cp (T_AirIn - T_c) [- UA_i (T_c - T_i)]      (eq. 3)
+C_i dT_i/dt = UA_i (T_c - T_i)                                   (interior mass, off in `paper`)
+UA = h_car A_car (paper-notes item 2). The air blown in is drawn from outside and the cabin
+(fraction `recirculation`) and heated by the heat-pump condenser to T_AirIn.
+"""
+from __future__ import annotations
+
+from .params import CabinParams
+
+
+def air_entry_temp_K(p: CabinParams, cabin_K: float, ambient_K: float) -> float:
+    """Temperature of the air reaching the condenser (mix of fresh and recirculated air)."""
+    return p.recirculation * cabin_K + (1.0 - p.recirculation) * ambient_K
+
+
+def cabin_heat_capacity_JpK(p: CabinParams) -> float:
+    return p.air_mass_kg * p.air_cp_JpkgK
+
+
+def cabin_derivatives_Kps(p: CabinParams, cabin_K: float, interior_K: float, air_in_K: float,
+                          ambient_K: float) -> tuple[float, float]:
+    """(dT_cabin/dt, dT_interior/dt) of eq. (3) and the interior mass."""
+    flow = p.air_flow_kgps * p.air_cp_JpkgK
+    to_interior = p.interior_ua_WpK * (cabin_K - interior_K)
+    d_cabin = (-p.ua_WpK * (cabin_K - ambient_K) + flow * (air_in_K - cabin_K) - to_interior) \
+        / cabin_heat_capacity_JpK(p)
+    d_interior = to_interior / p.interior_heat_capacity_JpK if p.interior_heat_capacity_JpK > 0 else 0.0
+    return d_cabin, d_interior
+
+
+def cabin_time_constant_s(p: CabinParams) -> float:
+    """Time constant of the air-only cabin at a fixed air-in temperature."""
+    return cabin_heat_capacity_JpK(p) / (p.ua_WpK + p.air_flow_kgps * p.air_cp_JpkgK)

@@ -1,0 +1,79 @@
+"""Standard drive cycles (FASTSim CSV: cycSecs, cycMps, cycGrade) followed by the plant."""
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from .plant import initial_state
+from .profiles import Tabulated, constant
+from .scenario import Scenario
+
+SHIPPED = ("udds", "hwfet", "us06")
+COLD_TEST_AMBIENT_K = 266.48  # -7 C / 20 F, the EPA cold-temperature FTP
+M_PER_MILE = 1609.344
+
+
+def load_cycle(name_or_file: str) -> pd.DataFrame:
+    """A shipped cycle by name, or a FASTSim-format CSV file; validated."""
+    path = Path(name_or_file)
+    if name_or_file.lower() in SHIPPED:
+        with (resources.files("aevtool") / "data" / "cycles" / f"{name_or_file.lower()}.csv").open(encoding="utf-8-sig") as f:
+            df = pd.read_csv(f)
+    elif path.is_file():
+        df = pd.read_csv(path, encoding="utf-8-sig")
+    else:
+        raise ValueError(f"unknown drive cycle {name_or_file!r}: use one of {', '.join(SHIPPED)} or a CSV file "
+                         "with columns cycSecs, cycMps[, cycGrade]")
+    for col in ("cycSecs", "cycMps"):
+        if col not in df.columns:
+            raise ValueError(f"drive cycle {name_or_file!r} has no column {col!r}")
+    if "cycGrade" not in df.columns:
+        df["cycGrade"] = 0.0
+    t = df["cycSecs"].to_numpy(float)
+    if len(t) < 2 or np.any(np.diff(t) <= 0):
+        raise ValueError(f"drive cycle {name_or_file!r}: cycSecs must be strictly increasing with >= 2 rows")
+    if np.any(df["cycMps"].to_numpy(float) < 0):
+        raise ValueError(f"drive cycle {name_or_file!r}: cycMps must be >= 0")
+    if np.any(np.abs(df["cycGrade"].to_numpy(float)) > 0.5):
+        raise ValueError(f"drive cycle {name_or_file!r}: cycGrade must lie in [-0.5, 0.5] (rise/run)")
+    return df[["cycSecs", "cycMps", "cycGrade"]].astype(float)
+
+
+def cycle_scenario(name: str, cycle: pd.DataFrame, ambient_K: float = COLD_TEST_AMBIENT_K,
+                   soc: float = 0.8) -> Scenario:
+    """A cold-soaked vehicle (battery and cabin at ambient) following the trace."""
+    t = cycle["cycSecs"].to_numpy()
+    v = cycle["cycMps"].to_numpy()
+    g = cycle["cycGrade"].to_numpy()
+    if not 200.0 <= ambient_K <= 330.0:
+        raise ValueError(f"ambient_K = {ambient_K} is outside [200, 330] K")
+    dist = np.concatenate([[0.0], np.cumsum(np.diff(t) * 0.5 * (v[1:] + v[:-1]))])
+    if np.any(g != 0):
+        keep = np.concatenate([[True], np.diff(dist) > 1e-9])
+        grade = Tabulated(dist[keep], g[keep])
+    else:
+        grade = constant(0.0)
+    return Scenario(
+        name=f"drive-cycle-{name}", command=f"drive-cycle {name}", grade=grade, ambient_K=constant(ambient_K),
+        initial=initial_state(float(v[0]), soc, ambient_K, ambient_K), speed_min_mps=0.0,
+        speed_max_mps=max(float(v.max()) * 1.2, 1.0), max_time_s=float(t[-1] - t[0]),
+        speed_trace=Tabulated(t - t[0], v), info={"cycle_distance_m": float(dist[-1])},
+    )
+
+
+def tracking_rms_mps(df: pd.DataFrame, scenario: Scenario) -> float:
+    err = df["speed_mps"].to_numpy() - scenario.speed_trace.array(df["time_s"].to_numpy())
+    return float(np.sqrt(np.mean(err**2)))
+
+
+def energy_table(summary: dict) -> list[list[str]]:
+    km = summary["distance_m"] / 1e3
+    mi = summary["distance_m"] / M_PER_MILE
+    rows = []
+    for k in ("propulsion", "hvac", "heater", "auxiliary", "total"):
+        wh = summary["energy_J"][k] / 3600.0
+        rows.append([k, f"{wh / km:.1f}", f"{wh / mi:.1f}", f"{wh / 1e3:.3f}"])
+    return rows

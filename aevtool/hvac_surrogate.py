@@ -1,0 +1,140 @@
+"""Fast surrogate of the refrigerant cycle: Chebyshev fits of the four functions in
+:class:`aevtool.hvac.CycleThermo`, fitted against CoolProp over the operating envelope.
+
+* ln rho1, h1: 1-D in the evaporating temperature T_e;
+* h3: 1-D in the condensing temperature T_c;
+* (h2s - h1) / (T_c - T_e): 2-D in T_e and the lift T_c - T_e scaled to the domain's width at that
+  T_e (smooth, and free of the 0/0 at zero lift).
+
+Heat and work are linear in rpm, so no rpm dimension is fitted. The coefficients ship in
+``aevtool/data/hvac_surrogate.json``, written by ``analysis/fit_hvac_surrogate.py``; a refrigerant or
+superheat/subcooling with no shipped fit is fitted on first use (about a second) and kept in memory.
+Outside the fitted domain the backend falls back to CoolProp and counts the fall-backs.
+"""
+from __future__ import annotations
+
+import json
+import math
+from functools import lru_cache
+from importlib import resources
+
+import numpy as np
+from numpy.polynomial import chebyshev as C
+
+from .hvac import CycleThermo, coolprop_backend
+
+DATA_FILE = "hvac_surrogate.json"
+EVAP_RANGE_K = (228.0, 298.0)
+COND_MAX_K = 353.0
+MIN_LIFT_K = 4.0
+DEG_1D = 8
+DEG_2D = (5, 5)
+NODES_1D = 40
+NODES_2D = 28
+
+
+def _cheb(x: float, c: list[float]) -> float:
+    """Chebyshev series at a scalar by Clenshaw's recurrence (plain floats: ~10x numpy's speed)."""
+    b1 = b2 = 0.0
+    x2 = 2.0 * x
+    for ck in reversed(c[1:]):
+        b1, b2 = ck + x2 * b1 - b2, b1
+    return c[0] + x * b1 - b2
+
+
+def _cheb2(x: float, y: float, c: list[list[float]]) -> float:
+    return _cheb(x, [_cheb(y, row) for row in c])
+
+
+def _to_unit(x, lo, hi):
+    return (2.0 * x - (lo + hi)) / (hi - lo)
+
+
+def _nodes(lo: float, hi: float, n: int) -> np.ndarray:
+    k = np.arange(n)
+    return 0.5 * (lo + hi) + 0.5 * (hi - lo) * np.cos(np.pi * (k + 0.5) / n)[::-1]
+
+
+def _lift_coordinate(evap_K, cond_K, cond_max_K):
+    """Maps T_evap + MIN_LIFT <= T_cond <= cond_max onto [-1, 1] at every T_evap."""
+    return 2.0 * (cond_K - evap_K - MIN_LIFT_K) / (cond_max_K - evap_K - MIN_LIFT_K) - 1.0
+
+
+def fit(refrigerant: str, superheat_K: float = 0.0, subcooling_K: float = 0.0) -> dict:
+    """Fit the surrogate's coefficients against CoolProp; returns a JSON-able dict."""
+    cp = coolprop_backend(refrigerant, superheat_K, subcooling_K)
+    cond_max = min(COND_MAX_K, cp.critical_K - 2.0)
+    evap = (max(EVAP_RANGE_K[0], cp.triple_K + 5.0), min(EVAP_RANGE_K[1], cond_max - 20.0))
+    cond = (evap[0] + MIN_LIFT_K, cond_max)
+    te = _nodes(*evap, NODES_1D)
+    suction = np.array([cp.suction(float(t)) for t in te])
+    tc = _nodes(*cond, NODES_1D)
+    h3 = [cp.condenser_outlet(float(t))[1] for t in tc]
+    e2 = _nodes(*evap, NODES_2D)
+    u2 = _nodes(-1.0, 1.0, NODES_2D)
+    values = []
+    for e in e2:
+        for u in u2:
+            c = e + MIN_LIFT_K + 0.5 * (u + 1.0) * (cond_max - e - MIN_LIFT_K)
+            values.append(cp.thermo(float(e), float(c)).dh_isentropic_Jpkg / (c - e))
+    ue, uu = np.meshgrid(_to_unit(e2, *evap), u2, indexing="ij")
+    V = C.chebvander2d(ue.ravel(), uu.ravel(), list(DEG_2D))
+    coef2, *_ = np.linalg.lstsq(V, np.array(values), rcond=None)
+    return {
+        "refrigerant": refrigerant, "superheat_K": superheat_K, "subcooling_K": subcooling_K,
+        "evap_range_K": list(evap), "cond_range_K": list(cond),
+        "ln_rho1": C.chebfit(_to_unit(te, *evap), np.log(suction[:, 0]), DEG_1D).tolist(),
+        "h1": C.chebfit(_to_unit(te, *evap), suction[:, 1], DEG_1D).tolist(),
+        "h3": C.chebfit(_to_unit(tc, *cond), h3, DEG_1D).tolist(),
+        "dhs_per_lift": coef2.reshape(DEG_2D[0] + 1, DEG_2D[1] + 1).tolist(),
+    }
+
+
+class SurrogateBackend:
+    """Evaluates a fitted surrogate; points outside its domain go to CoolProp (counted)."""
+
+    def __init__(self, coefficients: dict):
+        c = coefficients
+        self.refrigerant = c["refrigerant"]
+        self.superheat_K = c["superheat_K"]
+        self.subcooling_K = c["subcooling_K"]
+        self.evap_range = tuple(c["evap_range_K"])
+        self.cond_range = tuple(c["cond_range_K"])
+        self.max_condensing_K = self.cond_range[1]
+        self._ln_rho1 = list(c["ln_rho1"])
+        self._h1 = list(c["h1"])
+        self._h3 = list(c["h3"])
+        self._dhs = [list(row) for row in c["dhs_per_lift"]]
+        self.fallbacks = 0
+
+    def in_domain(self, evap_K: float, cond_K: float) -> bool:
+        return (self.evap_range[0] <= evap_K <= self.evap_range[1]
+                and evap_K + MIN_LIFT_K <= cond_K <= self.cond_range[1])
+
+    def thermo(self, evap_K: float, cond_K: float) -> CycleThermo:
+        if not self.in_domain(evap_K, cond_K):
+            self.fallbacks += 1
+            return coolprop_backend(self.refrigerant, self.superheat_K, self.subcooling_K).thermo(evap_K, cond_K)
+        ue = _to_unit(evap_K, *self.evap_range)
+        lift = cond_K - evap_K
+        return CycleThermo(
+            math.exp(_cheb(ue, self._ln_rho1)),
+            _cheb(ue, self._h1),
+            _cheb2(ue, _lift_coordinate(evap_K, cond_K, self.cond_range[1]), self._dhs) * lift,
+            _cheb(_to_unit(cond_K, *self.cond_range), self._h3),
+        )
+
+
+def shipped_fits() -> list[dict]:
+    path = resources.files("aevtool") / "data" / DATA_FILE
+    if not path.is_file():
+        return []
+    return json.loads(path.read_text())["fits"]
+
+
+@lru_cache(maxsize=8)
+def surrogate_backend(refrigerant: str, superheat_K: float = 0.0, subcooling_K: float = 0.0) -> SurrogateBackend:
+    for c in shipped_fits():
+        if (c["refrigerant"], c["superheat_K"], c["subcooling_K"]) == (refrigerant, superheat_K, subcooling_K):
+            return SurrogateBackend(c)
+    return SurrogateBackend(fit(refrigerant, superheat_K, subcooling_K))

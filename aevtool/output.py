@@ -1,0 +1,83 @@
+"""The output contract (timeseries.csv, summary.json, report.md + figures/), written the same way by
+every simulating command. Every file is written to a temporary name and renamed into place, so a
+failed run leaves no partial file behind."""
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+import pandas as pd
+
+CONTRACT_COLUMNS = [
+    "time_s", "position_m", "speed_mps", "grade", "ambient_K", "soc", "pack_voltage_V", "pack_current_A",
+    "battery_temp_K", "cabin_temp_K", "air_in_temp_K", "battery_setpoint_K", "cabin_setpoint_K",
+    "propulsion_force_N", "compressor_rpm", "heater_current_A", "propulsion_power_W", "hvac_power_W",
+    "heater_power_W", "battery_power_W",
+]
+EXTRA_COLUMNS = ["auxiliary_power_W", "hvac_heat_W", "joule_heat_W", "brake_power_W", "chemical_power_W",
+                 "interior_temp_K", "vc_V"]
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, (np.bool_, bool)):
+        return bool(value)
+    if isinstance(value, (np.integer,)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        v = float(value)
+        return None if math.isnan(v) or math.isinf(v) else v
+    return value
+
+
+def atomic_write(path: Path, write: Callable[[Path], None]) -> None:
+    """Call ``write(tmp)`` on a temporary file beside `path`, then rename it into place."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.close(fd)
+    tmp_path = Path(tmp)
+    try:
+        write(tmp_path)
+        os.replace(tmp_path, path)
+    except BaseException:
+        tmp_path.unlink(missing_ok=True)
+        raise
+
+
+def atomic_write_text(path: Path, text: str) -> None:
+    atomic_write(path, lambda p: p.write_text(text))
+
+
+def write_timeseries(path: Path, df: pd.DataFrame) -> None:
+    missing = [c for c in CONTRACT_COLUMNS if c not in df.columns]
+    if missing:
+        raise ValueError(f"time series lacks contract column(s): {', '.join(missing)}")
+    cols = CONTRACT_COLUMNS + [c for c in EXTRA_COLUMNS if c in df.columns]
+    atomic_write(path, lambda p: df[cols].to_csv(p, index=False, float_format="%.10g"))
+
+
+def write_run(out_dir: Path, df: pd.DataFrame, summary: dict, report_md: str | None = None,
+              figures: dict[str, Callable[[Path], None]] | None = None) -> list[Path]:
+    """Write one run's outputs into `out_dir`; returns the paths written."""
+    out_dir = Path(out_dir)
+    written = []
+    for name, draw in (figures or {}).items():
+        path = out_dir / "figures" / name
+        atomic_write(path, draw)
+        written.append(path)
+    write_timeseries(out_dir / "timeseries.csv", df)
+    written.append(out_dir / "timeseries.csv")
+    atomic_write_text(out_dir / "summary.json", json.dumps(_jsonable(summary), indent=2) + "\n")
+    written.append(out_dir / "summary.json")
+    if report_md is not None:
+        atomic_write_text(out_dir / "report.md", report_md)
+        written.append(out_dir / "report.md")
+    return written

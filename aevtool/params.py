@@ -1,0 +1,310 @@
+"""Typed, validated parameter sets, loaded from the TOML presets shipped in ``aevtool/presets``.
+
+Every field carries its SI unit in its name and an allowed range in its metadata; a value outside
+the range raises :class:`ParameterError` naming the field and the range. ``docs/parameters.md``
+gives the source (or the reason) of every value in the ``paper`` preset.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass, field, fields
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+INF = math.inf
+KNOWN_REFRIGERANTS = ("R134a", "R1234yf", "R290", "R744", "R1234ze(E)", "R32")
+
+
+class ParameterError(ValueError):
+    """A parameter is missing, unknown or outside its allowed range."""
+
+
+def _p(lo: float, hi: float, *, lo_open: bool = False, hi_open: bool = False, doc: str = "") -> Any:
+    """A float field with an allowed range [lo, hi] (an end may be open)."""
+    return field(metadata={"range": (lo, hi, lo_open, hi_open), "doc": doc})
+
+
+def _range_text(lo: float, hi: float, lo_open: bool, hi_open: bool) -> str:
+    return f"{'(' if lo_open else '['}{lo:g}, {hi:g}{')' if hi_open else ']'}"
+
+
+class _Validated:
+    """Mixin: check every ranged field after construction."""
+
+    _section = ""
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            rng = f.metadata.get("range")
+            if rng is None:
+                continue
+            value = getattr(self, f.name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ParameterError(f"{self._section}.{f.name} must be a number, got {value!r}")
+            lo, hi, lo_open, hi_open = rng
+            ok = (value > lo if lo_open else value >= lo) and (value < hi if hi_open else value <= hi)
+            if not ok or math.isnan(value):
+                raise ParameterError(
+                    f"{self._section}.{f.name} = {value!r} is outside the allowed range "
+                    f"{_range_text(*rng)}"
+                )
+            setattr(self, f.name, float(value))
+        self._check()
+
+    def _check(self) -> None:
+        """Cross-field checks; overridden where needed."""
+
+
+@dataclass
+class VehicleParams(_Validated):
+    """Longitudinal vehicle (eq. 1-2) and its electric drive."""
+
+    _section = "vehicle"
+    mass_kg: float = _p(0, INF, lo_open=True)
+    rolling_coeff: float = _p(0, 1)
+    frontal_area_m2: float = _p(0, INF, lo_open=True)
+    drag_coeff: float = _p(0, 5)
+    air_density_kgpm3: float = _p(0, 5, lo_open=True)
+    gravity_mps2: float = _p(0, 20, lo_open=True)
+    drivetrain_efficiency: float = _p(0, 1, lo_open=True)
+    regen_efficiency: float = _p(0, 1)
+    max_force_N: float = _p(0, INF, lo_open=True)
+    max_power_W: float = _p(0, INF, lo_open=True)
+    max_regen_power_W: float = _p(0, INF)
+
+    def _check(self) -> None:
+        if self.regen_efficiency > self.drivetrain_efficiency:
+            raise ParameterError(
+                "vehicle.regen_efficiency must not exceed vehicle.drivetrain_efficiency "
+                f"({self.regen_efficiency:g} > {self.drivetrain_efficiency:g})"
+            )
+
+
+@dataclass
+class CabinParams(_Validated):
+    """Cabin air (eq. 3) with an optional lumped interior mass."""
+
+    _section = "cabin"
+    volume_m3: float = _p(0, INF, lo_open=True)
+    air_density_kgpm3: float = _p(0, 5, lo_open=True)
+    air_cp_JpkgK: float = _p(0, INF, lo_open=True)
+    loss_area_m2: float = _p(0, INF)
+    loss_htc_WpM2K: float = _p(0, INF)
+    air_flow_kgps: float = _p(0, INF, lo_open=True)
+    recirculation: float = _p(0, 1)
+    interior_heat_capacity_JpK: float = _p(0, INF)
+    interior_ua_WpK: float = _p(0, INF)
+
+    @property
+    def air_mass_kg(self) -> float:
+        return self.volume_m3 * self.air_density_kgpm3
+
+    @property
+    def ua_WpK(self) -> float:
+        """Envelope conductance UA = h_car A_car (paper-notes item 2)."""
+        return self.loss_htc_WpM2K * self.loss_area_m2
+
+    def _check(self) -> None:
+        if (self.interior_heat_capacity_JpK > 0) != (self.interior_ua_WpK > 0):
+            raise ParameterError(
+                "cabin.interior_heat_capacity_JpK and cabin.interior_ua_WpK must both be 0 "
+                "(interior mass off) or both > 0"
+            )
+
+
+@dataclass
+class HVACParams(_Validated):
+    """Vapour-compression heat pump (eq. 4-7)."""
+
+    _section = "hvac"
+    refrigerant: str
+    displacement_m3: float = _p(0, 1e-3, lo_open=True)
+    volumetric_efficiency: float = _p(0, 1, lo_open=True)
+    isentropic_efficiency: float = _p(0, 1, lo_open=True)
+    motor_efficiency: float = _p(0, 1, lo_open=True)
+    evaporator_approach_K: float = _p(0, 30)
+    superheat_K: float = _p(0, 30)
+    condenser_approach_K: float = _p(0, 30)
+    subcooling_K: float = _p(0, 30)
+    max_rpm: float = _p(0, 20000, lo_open=True)
+    model: str
+
+    def _check(self) -> None:
+        if self.refrigerant not in KNOWN_REFRIGERANTS:
+            raise ParameterError(
+                f"hvac.refrigerant = {self.refrigerant!r} is not supported; "
+                f"choose one of {', '.join(KNOWN_REFRIGERANTS)}"
+            )
+        if self.model not in ("surrogate", "coolprop"):
+            raise ParameterError(f"hvac.model = {self.model!r}; choose 'surrogate' or 'coolprop'")
+
+
+@dataclass
+class BatteryParams(_Validated):
+    """Cell ECM (eq. 8-10), pack topology, cell thermal model (eq. 11) and the pack heater."""
+
+    _section = "battery"
+    capacity_As: float = _p(0, INF, lo_open=True)
+    r0_ohm: float = _p(0, 1, lo_open=True)
+    r1_ohm: float = _p(0, 1)
+    c1_F: float = _p(0, INF, lo_open=True)
+    n_series: float = _p(1, 10000)
+    n_parallel: float = _p(1, 10000)
+    cell_v_min_V: float = _p(0, 10, lo_open=True)
+    cell_v_max_V: float = _p(0, 10, lo_open=True)
+    soc_min: float = _p(0, 1)
+    soc_max: float = _p(0, 1)
+    cell_mass_kg: float = _p(0, INF, lo_open=True)
+    cell_cp_JpkgK: float = _p(0, INF, lo_open=True)
+    cell_htc_WpM2K: float = _p(0, INF)
+    cell_area_m2: float = _p(0, INF)
+    heater_resistance_ohm: float = _p(0, INF, lo_open=True)
+    heater_max_current_A: float = _p(0, INF)
+    temp_min_K: float = _p(200, 400)
+    temp_max_K: float = _p(200, 400)
+    ocv_table: str
+
+    @property
+    def n_cells(self) -> int:
+        return int(round(self.n_series * self.n_parallel))
+
+    @property
+    def heat_capacity_pack_JpK(self) -> float:
+        return self.n_cells * self.cell_mass_kg * self.cell_cp_JpkgK
+
+    @property
+    def ua_pack_WpK(self) -> float:
+        return self.n_cells * self.cell_htc_WpM2K * self.cell_area_m2
+
+    @property
+    def heater_max_power_W(self) -> float:
+        return self.heater_max_current_A**2 * self.heater_resistance_ohm
+
+    def _check(self) -> None:
+        for a, b in (("soc_min", "soc_max"), ("cell_v_min_V", "cell_v_max_V"),
+                     ("temp_min_K", "temp_max_K")):
+            if getattr(self, a) >= getattr(self, b):
+                raise ParameterError(f"battery.{a} must be below battery.{b}")
+        if self.n_series != int(self.n_series) or self.n_parallel != int(self.n_parallel):
+            raise ParameterError("battery.n_series and battery.n_parallel must be whole numbers")
+
+
+@dataclass
+class ControllerParams(_Validated):
+    """Lower-level P laws (section III.E)."""
+
+    _section = "controllers"
+    battery_gain_ApK: float = _p(0, INF, lo_open=True)
+    cabin_gain_rpmpK: float = _p(0, INF, lo_open=True)
+
+
+@dataclass
+class AuxiliaryParams(_Validated):
+    _section = "auxiliary"
+    power_W: float = _p(0, 1e5)
+
+
+@dataclass
+class MPCParams(_Validated):
+    """Weights and sizes of the system-level MPC (section IV); see docs/mpc.md."""
+
+    _section = "mpc"
+    w_hvac: float = _p(0, INF)
+    w_propulsion: float = _p(0, INF)
+    w_heater: float = _p(0, INF)
+    nodes: float = _p(3, 500)
+    fine_steps: float = _p(1, 100)
+    window_slack_weight_perK: float = _p(0, INF)
+    comfort_slack_weight_perKs: float = _p(0, INF)
+    deadline_slack_weight_pers: float = _p(0, INF)
+    force_rate_weight: float = _p(0, INF)
+    deadline_margin_s: float = _p(0, 600)
+    window_margin_K: float = _p(0, 5)
+    comfort_margin_K: float = _p(0, 5)
+    actuator_reserve: float = _p(0, 0.5)
+
+
+@dataclass
+class Params:
+    """One complete parameter set; ``preset`` names where it came from."""
+
+    vehicle: VehicleParams
+    cabin: CabinParams
+    hvac: HVACParams
+    battery: BatteryParams
+    controllers: ControllerParams
+    auxiliary: AuxiliaryParams
+    mpc: MPCParams
+    preset: str = "custom"
+
+    def as_dict(self) -> dict[str, Any]:
+        """Every parameter, nested by subsystem, SI units (written into summary.json)."""
+        out = {}
+        for f in fields(self):
+            value = getattr(self, f.name)
+            out[f.name] = dataclasses.asdict(value) if dataclasses.is_dataclass(value) else value
+        return out
+
+    def replace(self, **sections: dict[str, Any]) -> "Params":
+        """A copy with some fields changed, e.g. ``p.replace(hvac={"model": "coolprop"})``."""
+        data = self.as_dict()
+        for name, changes in sections.items():
+            if name not in SECTIONS:
+                raise ParameterError(f"unknown parameter section {name!r}")
+            data[name] = {**data[name], **changes}
+        return from_dict(data, preset=self.preset)
+
+
+SECTIONS: dict[str, type] = {
+    "vehicle": VehicleParams,
+    "cabin": CabinParams,
+    "hvac": HVACParams,
+    "battery": BatteryParams,
+    "controllers": ControllerParams,
+    "auxiliary": AuxiliaryParams,
+    "mpc": MPCParams,
+}
+
+
+def from_dict(data: dict[str, Any], preset: str = "custom") -> Params:
+    """Build a validated parameter set; every section and field must be present and known."""
+    data = {k: v for k, v in data.items() if k != "preset"}
+    unknown = set(data) - set(SECTIONS)
+    if unknown:
+        raise ParameterError(f"unknown parameter section(s): {', '.join(sorted(unknown))}")
+    built = {}
+    for name, cls in SECTIONS.items():
+        if name not in data:
+            raise ParameterError(f"parameter section [{name}] is missing")
+        section = dict(data[name])
+        names = {f.name for f in fields(cls)}
+        extra = set(section) - names
+        if extra:
+            raise ParameterError(f"unknown parameter(s) in [{name}]: {', '.join(sorted(extra))}")
+        missing = names - set(section)
+        if missing:
+            raise ParameterError(f"missing parameter(s) in [{name}]: {', '.join(sorted(missing))}")
+        built[name] = cls(**section)
+    return Params(**built, preset=preset)
+
+
+def available_presets() -> list[str]:
+    folder = resources.files("aevtool") / "presets"
+    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
+
+
+def load_preset(name_or_path: str = "paper") -> Params:
+    """Load a shipped preset by name, or any TOML file by path."""
+    path = Path(name_or_path)
+    if path.suffix == ".toml" and path.exists():
+        return from_dict(tomllib.loads(path.read_text()), preset=path.stem)
+    names = available_presets()
+    if name_or_path not in names:
+        raise ParameterError(
+            f"unknown preset {name_or_path!r}; available: {', '.join(names)} (or a path to a .toml file)"
+        )
+    text = (resources.files("aevtool") / "presets" / f"{name_or_path}.toml").read_text()
+    return from_dict(tomllib.loads(text), preset=name_or_path)

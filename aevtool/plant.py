@@ -1,0 +1,181 @@
+"""The coupled plant: vehicle + cabin + heat pump + battery + lower-level controllers, advanced one
+step at a time from the three system-level commands (F_propulsion, T_BattSet, T_CabinReq).
+
+Per step of length dt the lower-level laws are sampled at the step's start and held (heater current,
+compressor speed, motor/friction force split, and with them the heat pump's air loop, solved once
+at the step's start). The continuous states (position, speed, SoC, V_c, battery, cabin and interior
+temperatures) are integrated together with classical RK4; grade is read at each stage's position and
+ambient at each stage's time. Recorded powers and currents are the RK4-weighted means over the step,
+so their sum times dt is exactly the step's energy and the pack current's integral is exactly the
+SoC change.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import Callable
+
+from . import controllers
+from .battery import Battery, PowerLimitError
+from .cabin import air_entry_temp_K, cabin_derivatives_Kps
+from .hvac import HeatPump
+from .params import Params
+from .vehicle import acceleration_mps2, propulsion_power_W, split_force
+
+PACK_POWER_HEADROOM = 0.95
+
+
+@dataclass(frozen=True)
+class PlantState:
+    time_s: float
+    position_m: float
+    speed_mps: float
+    soc: float
+    vc_V: float
+    battery_temp_K: float
+    cabin_temp_K: float
+    interior_temp_K: float
+
+    def as_tuple(self) -> tuple[float, ...]:
+        return (self.position_m, self.speed_mps, self.soc, self.vc_V, self.battery_temp_K,
+                self.cabin_temp_K, self.interior_temp_K)
+
+
+def initial_state(speed_mps: float, soc: float, battery_temp_K: float, cabin_temp_K: float,
+                  position_m: float = 0.0, time_s: float = 0.0) -> PlantState:
+    """A rested battery (V_c = 0) and an interior at the cabin temperature."""
+    if not 0.0 <= soc <= 1.0:
+        raise ValueError(f"initial soc = {soc} is outside [0, 1]")
+    if speed_mps < 0:
+        raise ValueError(f"initial speed_mps = {speed_mps} must be >= 0")
+    return PlantState(time_s, position_m, speed_mps, soc, 0.0, battery_temp_K, cabin_temp_K, cabin_temp_K)
+
+
+@dataclass(frozen=True)
+class Command:
+    """The system-level controller's outputs (paper eq. 17, y)."""
+
+    force_N: float
+    battery_setpoint_K: float
+    cabin_setpoint_K: float
+
+
+@dataclass
+class StepRecord:
+    """What happened over one step: the output-contract row for the step's start time."""
+
+    row: dict
+    events: list[str]
+
+
+class Plant:
+    """Holds the models for one parameter set; :meth:`step` is pure (state in, state out)."""
+
+    def __init__(self, params: Params):
+        self.params = params
+        self.battery = Battery(params.battery)
+        self.heat_pump = HeatPump(params.hvac)
+        c = params.cabin
+        self.air_flow_WpK = c.air_flow_kgps * c.air_cp_JpkgK
+
+    def step(self, s: PlantState, cmd: Command, grade: Callable[[float], float],
+             ambient_K: Callable[[float], float], dt: float) -> tuple[PlantState, StepRecord]:
+        p, bat = self.params, self.battery
+        events: list[str] = []
+        ambient0 = ambient_K(s.time_s)
+        force = split_force(p.vehicle, controllers.propulsion_force_N(cmd.force_N), s.speed_mps)
+        if force.clamped:
+            events.append("force_limited")
+        heater_A, heater_sat = controllers.heater_current_A(p.controllers, p.battery, cmd.battery_setpoint_K,
+                                                            s.battery_temp_K)
+        rpm, rpm_sat = controllers.compressor_rpm(p.controllers, p.hvac, cmd.cabin_setpoint_K, s.cabin_temp_K)
+        if heater_sat:
+            events.append("heater_saturated")
+        if rpm_sat:
+            events.append("compressor_saturated")
+        hvac = self.heat_pump.operate(rpm, ambient0, air_entry_temp_K(p.cabin, s.cabin_temp_K, ambient0),
+                                      self.air_flow_WpK)
+        if hvac.limited:
+            events.append("air_in_limited")
+        heater_W = bat.heater_power_W(heater_A)
+        fixed_W = hvac.electric_W + heater_W + p.auxiliary.power_W
+
+        motor_N = force.motor_N
+        wheel_N = force.motor_N + force.friction_N
+        n_cells = bat.n_cells
+
+        def deriv(t: float, y: tuple[float, ...]):
+            x, v, soc, vc, tb, tc, ti = y
+            v = max(v, 0.0)
+            prop_W = propulsion_power_W(p.vehicle, motor_N, v)
+            i_cell = bat.cell_current_A(soc, vc, (prop_W + fixed_W) / n_cells)
+            dsoc, dvc = bat.electrical_derivatives(vc, i_cell)
+            joule = bat.joule_heat_cell_W(vc, i_cell)
+            amb = ambient_K(t)
+            dtc, dti = cabin_derivatives_Kps(p.cabin, tc, ti, hvac.air_in_K, amb)
+            dy = (v, acceleration_mps2(p.vehicle, wheel_N, v, grade(x)), dsoc, dvc,
+                  bat.thermal_derivative_Kps(tb, amb, joule, heater_W), dtc, dti)
+            out = (prop_W, i_cell, joule * n_cells, -force.friction_N * v,
+                   bat.ocv_V(soc) * i_cell * n_cells)
+            return dy, out
+
+        y0 = s.as_tuple()
+        max_cell_W = bat.max_cell_power_W(s.soc, s.vc_V) * PACK_POWER_HEADROOM
+        demand0 = (propulsion_power_W(p.vehicle, motor_N, s.speed_mps) + fixed_W) / n_cells
+        if demand0 > max_cell_W:
+            raise PowerLimitError(f"pack power demand {demand0 * n_cells / 1e3:.1f} kW exceeds what the pack "
+                                  f"can deliver ({max_cell_W * n_cells / 1e3:.1f} kW) at SoC {s.soc:.3f}")
+        t0 = s.time_s
+        k1, o1 = deriv(t0, y0)
+        k2, o2 = deriv(t0 + dt / 2, tuple(a + dt / 2 * b for a, b in zip(y0, k1)))
+        k3, o3 = deriv(t0 + dt / 2, tuple(a + dt / 2 * b for a, b in zip(y0, k2)))
+        k4, o4 = deriv(t0 + dt, tuple(a + dt * b for a, b in zip(y0, k3)))
+        y1 = [a + dt / 6 * (b + 2 * c + 2 * d + e) for a, b, c, d, e in zip(y0, k1, k2, k3, k4)]
+        mean = [(a + 2 * b + 2 * c + d) / 6 for a, b, c, d in zip(o1, o2, o3, o4)]
+        prop_W, i_cell_mean, joule_W, brake_W, chem_W = mean
+        if y1[1] < 0.0:
+            y1[1] = 0.0
+        new = PlantState(t0 + dt, *y1)
+
+        v_cell0 = bat.terminal_V(s.soc, s.vc_V, o1[1])
+        if v_cell0 < p.battery.cell_v_min_V:
+            events.append("cell_undervoltage")
+        if v_cell0 > p.battery.cell_v_max_V:
+            events.append("cell_overvoltage")
+        if new.soc < p.battery.soc_min:
+            events.append("soc_below_min")
+        if new.soc > p.battery.soc_max:
+            events.append("soc_above_max")
+        row = {
+            "time_s": s.time_s,
+            "position_m": s.position_m,
+            "speed_mps": s.speed_mps,
+            "grade": grade(s.position_m),
+            "ambient_K": ambient0,
+            "soc": s.soc,
+            "pack_voltage_V": bat.pack_voltage_V(v_cell0),
+            "pack_current_A": bat.pack_current_A(i_cell_mean),
+            "battery_temp_K": s.battery_temp_K,
+            "cabin_temp_K": s.cabin_temp_K,
+            "air_in_temp_K": hvac.air_in_K,
+            "battery_setpoint_K": cmd.battery_setpoint_K,
+            "cabin_setpoint_K": cmd.cabin_setpoint_K,
+            "propulsion_force_N": wheel_N,
+            "compressor_rpm": rpm,
+            "heater_current_A": heater_A,
+            "propulsion_power_W": prop_W,
+            "hvac_power_W": hvac.electric_W,
+            "heater_power_W": heater_W,
+            "auxiliary_power_W": p.auxiliary.power_W,
+            "battery_power_W": prop_W + fixed_W,
+            "hvac_heat_W": hvac.heat_W,
+            "joule_heat_W": joule_W,
+            "brake_power_W": brake_W,
+            "chemical_power_W": chem_W,
+            "interior_temp_K": s.interior_temp_K,
+            "vc_V": s.vc_V,
+        }
+        return new, StepRecord(row, events)
+
+
+def with_time(s: PlantState, time_s: float) -> PlantState:
+    return replace(s, time_s=time_s)

@@ -1,0 +1,183 @@
+"""Run strategies over a scenario and write their outputs, reports and the comparison."""
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+from typing import Callable
+
+from .baselines import BASELINES
+from .output import atomic_write, atomic_write_text, write_run
+from .params import Params
+from .report import J_PER_KWH, comparison_figure, fmt, run_figures, run_report, table
+from .scenario import Scenario
+from .simulate import SimResult, simulate
+
+STRATEGY_NAMES = ("mpc", *BASELINES)
+
+
+def make_strategy(name: str):
+    if name == "mpc":
+        from .mpc import MPCStrategy
+
+        return MPCStrategy()
+    if name in BASELINES:
+        return BASELINES[name]()
+    raise ValueError(f"unknown strategy {name!r}; choose one of {', '.join(STRATEGY_NAMES)}")
+
+
+class Progress:
+    """Prints a progress line to stderr once a run has taken longer than `after_s`."""
+
+    def __init__(self, label: str, total_s: float, after_s: float = 2.0, stream=None):
+        self.label, self.total, self.after = label, max(total_s, 1e-9), after_s
+        self.stream = stream or sys.stderr
+        self.t0 = time.perf_counter()
+        self.last_pct = -1
+        self.shown = False
+
+    def __call__(self, sim_time_s: float) -> None:
+        if time.perf_counter() - self.t0 < self.after:
+            return
+        pct = min(100, int(100 * sim_time_s / self.total))
+        if pct // 10 > self.last_pct // 10:
+            self.last_pct = pct
+            self.shown = True
+            self.stream.write(f"\r{self.label}: {pct:3d}% of {self.total:.0f} s simulated")
+            self.stream.flush()
+
+    def done(self) -> None:
+        if self.shown:
+            self.stream.write(f"\r{self.label}: done in {time.perf_counter() - self.t0:.1f} s{' ' * 20}\n")
+            self.stream.flush()
+
+
+def run_one(params: Params, scenario: Scenario, strategy_name: str, dt: float = 1.0,
+            label: str | None = None) -> SimResult:
+    strategy = make_strategy(strategy_name)
+    total = scenario.deadline_s or scenario.max_time_s
+    progress = Progress(label or f"{scenario.command} {strategy_name}", total)
+    result = simulate(params, scenario, strategy, dt=dt, progress=progress)
+    progress.done()
+    result.summary["strategy_description"] = getattr(strategy, "description", "")
+    return result
+
+
+def write_result(out_dir: Path, result: SimResult, title: str, intro: str = "", extra: str = "") -> None:
+    figures = run_figures(result.timeseries, result.summary)
+    write_run(out_dir, result.timeseries, result.summary, run_report(title, result.summary, intro, extra), figures)
+
+
+def meets_requirements(summary: dict) -> bool:
+    ok = bool(summary["reached"])
+    if summary.get("deadline_s") is not None and summary.get("arrival_time_s") is not None:
+        ok &= summary["arrival_time_s"] <= summary["deadline_s"] + 1e-6
+    if summary.get("battery_window_K") is not None:
+        ok &= bool(summary["battery_ready"])
+    if summary.get("cabin_comfort_violation_Ks") is not None:
+        ok &= summary["cabin_comfort_violation_Ks"] <= COMFORT_TOLERANCE_KS
+    return ok
+
+
+COMFORT_TOLERANCE_KS = 1.0  # integrated K s outside the band that still counts as comfortable
+
+
+def comparison_rows(results: dict[str, SimResult]) -> list[list[str]]:
+    rows = []
+    for name, r in results.items():
+        s = r.summary
+        e = s["energy_J"]
+        ch = s.get("charger_preheat") or {}
+        at_charger = (f"{ch['time_s']:.0f} s / {ch['energy_J'] / J_PER_KWH:.2f} kWh" if ch.get("needed") else "none")
+        rows.append([name, *(f"{e[k] / J_PER_KWH:.3f}" for k in ("propulsion", "hvac", "heater", "auxiliary", "total")),
+                     fmt(s["arrival_time_s"], "s", 4), f"{s['final_soc']:.4f}",
+                     f"{fmt(s['battery_ready'])} ({s['final_battery_temp_K']:.2f} K)",
+                     fmt(s["cabin_comfort_violation_Ks"], "K s"), at_charger,
+                     "yes" if meets_requirements(s) else "no"])
+    return rows
+
+
+COMPARISON_HEADER = ["strategy", "propulsion kWh", "HVAC kWh", "heater kWh", "auxiliary kWh", "total kWh",
+                     "arrival", "final SoC", "battery ready (T)", "comfort violation", "heating at charger",
+                     "meets all requirements"]
+
+
+def verdicts(results: dict[str, SimResult]) -> list[str]:
+    """The MPC's total energy against each baseline, said plainly."""
+    if "mpc" not in results:
+        return []
+    mpc = results["mpc"].summary
+    e_mpc = mpc["energy_J"]["total"]
+    out = []
+    if not meets_requirements(mpc):
+        out.append("The MPC run did not meet every requirement (see its notes); the energy comparison below "
+                   "is not like for like.")
+    for name, r in results.items():
+        if name == "mpc":
+            continue
+        s = r.summary
+        e = s["energy_J"]["total"]
+        ch = s.get("charger_preheat") or {}
+        diff = 100 * (e - e_mpc) / e
+        if meets_requirements(s):
+            word = "less" if e_mpc < e else "MORE"
+            out.append(f"- against **{name}** (meets all requirements): the MPC uses {abs(diff):.1f} % {word} "
+                       f"energy from the pack ({e_mpc / J_PER_KWH:.3f} vs {e / J_PER_KWH:.3f} kWh).")
+        else:
+            extra = ""
+            if ch.get("needed"):
+                extra = (f"; adding the {ch['energy_J'] / J_PER_KWH:.3f} kWh and {ch['time_s']:.0f} s it then needs "
+                         f"at the charger gives {(e + ch['energy_J']) / J_PER_KWH:.3f} kWh in all")
+            out.append(f"- against **{name}**: it does not meet every requirement, so its lower or higher "
+                       f"energy ({e / J_PER_KWH:.3f} kWh from the pack{extra}) is not a like-for-like comparison.")
+    return out
+
+
+def run_comparison(params: Params, scenario: Scenario, names: list[str], out_dir: Path, title: str,
+                   intro: str = "", headline: Callable[[dict[str, SimResult]], str] | None = None,
+                   dt: float = 1.0) -> dict[str, SimResult]:
+    results = {name: run_one(params, scenario, name, dt) for name in names}
+    extra = headline(results) if headline else ""
+    for name, r in results.items():
+        write_result(out_dir / name, r, f"{title}: {name}", intro, extra if name == "mpc" else "")
+    atomic_write_text(out_dir / "comparison.md", comparison_markdown(results, title, intro, extra))
+    atomic_write(out_dir / "figures" / "comparison.png",
+                 comparison_figure({n: r.timeseries for n, r in results.items()},
+                                   list(scenario.battery_window_K) if scenario.battery_window_K else None))
+    return results
+
+
+def comparison_markdown(results: dict[str, SimResult], title: str, intro: str, extra: str) -> str:
+    parts = [f"# {title}: MPC against the baselines", ""]
+    if intro:
+        parts += [intro, ""]
+    parts += [table(COMPARISON_HEADER, comparison_rows(results)), ""]
+    parts += ["Energies are drawn from the pack while driving. Each strategy's full report is in its folder.", ""]
+    parts += ["![Battery temperature and cumulative pack energy per strategy](figures/comparison.png)", ""]
+    v = verdicts(results)
+    if v:
+        parts += ["## Verdict", ""] + v + [""]
+    for name, r in results.items():
+        desc = r.summary.get("strategy_description")
+        if desc:
+            parts.append(f"- **{name}**: {desc}")
+    parts.append("")
+    if extra:
+        parts += [extra, ""]
+    return "\n".join(parts)
+
+
+def print_table(results: dict[str, SimResult], stream=None) -> None:
+    stream = stream or sys.stdout
+    header = ["strategy", "total kWh", "arrival s", "final SoC", "battery K", "ready", "comfort K s", "ok"]
+    rows = []
+    for name, r in results.items():
+        s = r.summary
+        rows.append([name, f"{s['energy_J']['total'] / J_PER_KWH:.3f}", fmt(s["arrival_time_s"], digits=4),
+                     f"{s['final_soc']:.4f}", f"{s['final_battery_temp_K']:.2f}", fmt(s["battery_ready"]),
+                     fmt(s["cabin_comfort_violation_Ks"], digits=3), "yes" if meets_requirements(s) else "no"])
+    widths = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(header)]
+    stream.write("  ".join(h.ljust(w) for h, w in zip(header, widths)) + "\n")
+    for r in rows:
+        stream.write("  ".join(c.ljust(w) for c, w in zip(r, widths)) + "\n")
+

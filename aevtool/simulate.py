@@ -1,0 +1,205 @@
+"""The closed loop: a strategy commands the plant every dt over a scenario; the run is recorded in
+the output contract's columns and summarised (``summary.json``)."""
+from __future__ import annotations
+
+import math
+import time
+from collections import Counter
+from dataclasses import dataclass, field, replace
+from typing import Any, Callable, Protocol
+
+import numpy as np
+import pandas as pd
+
+from .battery import PowerLimitError
+from .params import Params
+from .plant import Command, Plant, PlantState
+from .scenario import Scenario
+
+CHARGER_PREHEAT_LIMIT_S = 3600.0
+
+
+class Strategy(Protocol):
+    """Anything that maps the plant's state (plus the scenario's preview) to the three commands."""
+
+    name: str
+
+    def reset(self, params: Params, scenario: Scenario, dt: float) -> None: ...
+    def command(self, state: PlantState) -> Command: ...
+
+
+@dataclass
+class SimResult:
+    timeseries: pd.DataFrame
+    summary: dict[str, Any]
+    events: Counter = field(default_factory=Counter)
+
+
+def _step_all(plant: Plant, scenario: Scenario, strategy: Strategy, dt: float,
+              progress: Callable[[float], None] | None):
+    state = scenario.initial
+    rows, events, notes = [], Counter(), []
+    reason = "time limit"
+    reached = False
+    while True:
+        if scenario.destination_m is not None and state.position_m >= scenario.destination_m:
+            reached, reason = True, "destination reached"
+            break
+        if scenario.speed_trace is not None and state.time_s >= scenario.max_time_s - 1e-9:
+            reason = "end of the speed trace"
+            break
+        if state.time_s >= scenario.max_time_s - 1e-9:
+            break
+        cmd = strategy.command(state)
+        try:
+            new, rec = plant.step(state, cmd, scenario.grade, scenario.ambient_K, dt)
+        except PowerLimitError as exc:
+            reason = f"pack power limit: {exc}"
+            notes.append(f"run ended at t = {state.time_s:.0f} s: {exc}")
+            break
+        rows.append(rec.row)
+        events.update(rec.events)
+        state = new
+        if progress is not None:
+            progress(state.time_s)
+        if "soc_below_min" in rec.events:
+            reason = "battery empty"
+            notes.append(f"SoC fell below soc_min = {plant.params.battery.soc_min} at t = {state.time_s:.0f} s; "
+                         "the vehicle stops there")
+            break
+    return state, rows, events, notes, reached, reason
+
+
+def final_row(plant: Plant, state: PlantState, scenario: Scenario, last: dict | None) -> dict:
+    """The state at the end of the run: no step follows it, so its powers are zero."""
+    row = dict(last) if last else {}
+    bat = plant.battery
+    row.update(time_s=state.time_s, position_m=state.position_m, speed_mps=state.speed_mps,
+               grade=scenario.grade(state.position_m), ambient_K=scenario.ambient_K(state.time_s),
+               soc=state.soc, pack_voltage_V=bat.pack_voltage_V(bat.terminal_V(state.soc, state.vc_V, 0.0)),
+               pack_current_A=0.0, battery_temp_K=state.battery_temp_K, cabin_temp_K=state.cabin_temp_K,
+               interior_temp_K=state.interior_temp_K, vc_V=state.vc_V, propulsion_force_N=0.0,
+               compressor_rpm=0.0, heater_current_A=0.0)
+    for k in ("propulsion_power_W", "hvac_power_W", "heater_power_W", "auxiliary_power_W", "battery_power_W",
+              "hvac_heat_W", "joule_heat_W", "brake_power_W", "chemical_power_W"):
+        row[k] = 0.0
+    return row
+
+
+def preheat_at_charger(plant: Plant, state: PlantState, scenario: Scenario, dt: float) -> dict:
+    """Heat a parked battery at full heater power until it enters its window (what a charger does
+    before fast charging when the battery arrives cold). Returns time and energy spent."""
+    lo, hi = scenario.battery_window_K
+    if state.battery_temp_K >= lo:
+        return {"needed": False, "time_s": 0.0, "energy_J": 0.0, "reached_window": state.battery_temp_K <= hi}
+    p = plant.params
+    full = hi + p.battery.heater_max_current_A / p.controllers.battery_gain_ApK
+    s = replace(state, speed_mps=0.0)
+    energy = elapsed = 0.0
+    while s.battery_temp_K < lo and elapsed < CHARGER_PREHEAT_LIMIT_S:
+        s, rec = plant.step(s, Command(0.0, full, s.cabin_temp_K), scenario.grade, scenario.ambient_K, dt)
+        energy += rec.row["heater_power_W"] * dt
+        elapsed += dt
+    return {"needed": True, "time_s": elapsed, "energy_J": energy, "reached_window": s.battery_temp_K >= lo}
+
+
+def simulate(params: Params, scenario: Scenario, strategy: Strategy, dt: float = 1.0,
+             progress: Callable[[float], None] | None = None) -> SimResult:
+    if not (0 < dt <= 10):
+        raise ValueError(f"dt = {dt} s is outside (0, 10]")
+    plant = Plant(params)
+    wall0 = time.perf_counter()
+    strategy.reset(params, scenario, dt)
+    state, rows, events, notes, reached, reason = _step_all(plant, scenario, strategy, dt, progress)
+    wall = time.perf_counter() - wall0
+    rows.append(final_row(plant, state, scenario, rows[-1] if rows else None))
+    df = pd.DataFrame(rows)
+    notes = list(getattr(strategy, "notes", [])) + notes
+    summary = summarise(params, scenario, strategy, df, dt, reached, reason, events, notes, wall)
+    if scenario.battery_window_K is not None and reached:
+        summary["charger_preheat"] = preheat_at_charger(plant, state, scenario, dt)
+        if summary["charger_preheat"]["needed"]:
+            ch = summary["charger_preheat"]
+            summary["notes"].append(
+                f"battery arrived at {state.battery_temp_K:.2f} K, below its window: the charger heats it for "
+                f"{ch['time_s']:.0f} s using {ch['energy_J'] / 3.6e6:.3f} kWh before fast charging can start")
+    return SimResult(df, summary, events)
+
+
+def comfort_violation_Ks(df: pd.DataFrame, band: tuple[float, float] | None, warmup_s: float, dt: float) -> float | None:
+    if band is None:
+        return None
+    steps = df.iloc[:-1]
+    after = steps["time_s"] >= warmup_s
+    t = steps.loc[after, "cabin_temp_K"].to_numpy()
+    outside = np.maximum(band[0] - t, 0.0) + np.maximum(t - band[1], 0.0)
+    return float(outside.sum() * dt)
+
+
+def energies_J(df: pd.DataFrame, dt: float) -> dict[str, float]:
+    steps = df.iloc[:-1]
+    e = {name: float(steps[f"{name}_power_W"].sum() * dt)
+         for name in ("propulsion", "hvac", "heater", "auxiliary")}
+    e["total"] = float(steps["battery_power_W"].sum() * dt)
+    return e
+
+
+def summarise(params: Params, scenario: Scenario, strategy: Strategy, df: pd.DataFrame, dt: float,
+              reached: bool, reason: str, events: Counter, notes: list[str], wall_s: float) -> dict[str, Any]:
+    last = df.iloc[-1]
+    arrival = None
+    if reached and len(df) >= 2:
+        prev = df.iloc[-2]
+        dx = last["position_m"] - prev["position_m"]
+        frac = (scenario.destination_m - prev["position_m"]) / dx if dx > 0 else 1.0
+        arrival = float(prev["time_s"] + frac * dt)
+    window = scenario.battery_window_K
+    ready = None
+    if window is not None:
+        ready = bool(reached and window[0] <= last["battery_temp_K"] <= window[1])
+    energy = energies_J(df, dt)
+    distance = float(last["position_m"] - df.iloc[0]["position_m"])
+    solver = getattr(strategy, "solver_stats", lambda: None)()
+    if reached and scenario.deadline_s is not None and arrival is not None and arrival > scenario.deadline_s + 1e-6:
+        notes.append(f"arrived {arrival - scenario.deadline_s:.1f} s after the deadline")
+    if not reached and scenario.destination_m is not None:
+        notes.append(f"destination not reached: {reason}")
+    for name, count in sorted(events.items()):
+        notes.append(f"{name}: {count} of {len(df) - 1} steps")
+    return {
+        "schema": 1,
+        "command": scenario.command,
+        "strategy": strategy.name,
+        "preset": params.preset,
+        "dt_s": dt,
+        "duration_s": float(last["time_s"] - df.iloc[0]["time_s"]),
+        "distance_m": distance,
+        "destination_m": scenario.destination_m,
+        "reached": reached if scenario.destination_m is not None else None,
+        "end_reason": reason,
+        "arrival_time_s": arrival,
+        "deadline_s": scenario.deadline_s,
+        "final_soc": float(last["soc"]),
+        "final_battery_temp_K": float(last["battery_temp_K"]),
+        "final_cabin_temp_K": float(last["cabin_temp_K"]),
+        "battery_window_K": list(window) if window else None,
+        "battery_ready": ready,
+        "cabin_comfort_K": list(scenario.cabin_comfort_K) if scenario.cabin_comfort_K else None,
+        "cabin_comfort_violation_Ks": comfort_violation_Ks(df, scenario.cabin_comfort_K, scenario.warmup_s, dt),
+        "energy_J": energy,
+        "energy_Wh_per_km": energy["total"] / 3.6 / distance if distance > 0 else None,
+        "solver": solver,
+        "wall_time_s": wall_s,
+        "scenario": {"name": scenario.name, "grade": scenario.grade.describe(),
+                     "ambient_K": scenario.ambient_K.describe(), "warmup_s": scenario.warmup_s,
+                     "speed_bounds_mps": [scenario.speed_min_mps, scenario.speed_max_mps],
+                     "initial": {k: getattr(scenario.initial, k) for k in
+                                 ("speed_mps", "soc", "battery_temp_K", "cabin_temp_K")},
+                     **scenario.info},
+        "parameters": params.as_dict(),
+        "notes": notes,
+    }
+
+
+def safe_float(x: float | None) -> float | None:
+    return None if x is None or (isinstance(x, float) and math.isnan(x)) else x
