@@ -11,13 +11,14 @@ SoC change.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Callable
 
 from . import controllers
 from .battery import Battery, PowerLimitError
 from .cabin import air_entry_temp_K, cabin_derivatives_Kps
 from .hvac import HeatPump
+from .integrate import rk4_step
 from .params import Params
 from .vehicle import acceleration_mps2, propulsion_power_W, split_force
 
@@ -103,7 +104,7 @@ class Plant:
         wheel_N = force.motor_N + force.friction_N
         n_cells = bat.n_cells
 
-        def deriv(t: float, y: tuple[float, ...]):
+        def deriv(t: float, y):
             x, v, soc, vc, tb, tc, ti = y
             v = max(v, 0.0)
             prop_W = propulsion_power_W(p.vehicle, motor_N, v)
@@ -125,12 +126,7 @@ class Plant:
             raise PowerLimitError(f"pack power demand {demand0 * n_cells / 1e3:.1f} kW exceeds what the pack "
                                   f"can deliver ({max_cell_W * n_cells / 1e3:.1f} kW) at SoC {s.soc:.3f}")
         t0 = s.time_s
-        k1, o1 = deriv(t0, y0)
-        k2, o2 = deriv(t0 + dt / 2, tuple(a + dt / 2 * b for a, b in zip(y0, k1)))
-        k3, o3 = deriv(t0 + dt / 2, tuple(a + dt / 2 * b for a, b in zip(y0, k2)))
-        k4, o4 = deriv(t0 + dt, tuple(a + dt * b for a, b in zip(y0, k3)))
-        y1 = [a + dt / 6 * (b + 2 * c + 2 * d + e) for a, b, c, d, e in zip(y0, k1, k2, k3, k4)]
-        mean = [(a + 2 * b + 2 * c + d) / 6 for a, b, c, d in zip(o1, o2, o3, o4)]
+        y1, mean, o1 = rk4_step(deriv, t0, y0, dt)
         prop_W, i_cell_mean, joule_W, brake_W, chem_W = mean
         if y1[1] < 0.0:
             y1[1] = 0.0
@@ -176,6 +172,3 @@ class Plant:
         }
         return new, StepRecord(row, events)
 
-
-def with_time(s: PlantState, time_s: float) -> PlantState:
-    return replace(s, time_s=time_s)

@@ -2,7 +2,6 @@
 the output contract's columns and summarised (``summary.json``)."""
 from __future__ import annotations
 
-import math
 import time
 from collections import Counter
 from dataclasses import dataclass, field, replace
@@ -107,6 +106,10 @@ def simulate(params: Params, scenario: Scenario, strategy: Strategy, dt: float =
              progress: Callable[[float], None] | None = None) -> SimResult:
     if not (0 < dt <= 10):
         raise ValueError(f"dt = {dt} s is outside (0, 10]")
+    tau = params.battery.r1_ohm * params.battery.c1_F
+    if tau < dt:
+        raise ValueError(f"battery.r1_ohm * battery.c1_F = {tau:.3g} s is shorter than dt = {dt} s; "
+                         "the ECM's RC branch would not be resolved (use a smaller dt)")
     plant = Plant(params)
     wall0 = time.perf_counter()
     strategy.reset(params, scenario, dt)
@@ -200,6 +203,3 @@ def summarise(params: Params, scenario: Scenario, strategy: Strategy, df: pd.Dat
         "notes": notes,
     }
 
-
-def safe_float(x: float | None) -> float | None:
-    return None if x is None or (isinstance(x, float) and math.isnan(x)) else x

@@ -1,0 +1,30 @@
+import pytest
+
+from aevtool.params import load_preset
+from aevtool.plant import Command
+
+
+@pytest.fixture(scope="session")
+def params():
+    return load_preset("paper")
+
+
+class Scripted:
+    """A strategy from a function of the state: state -> Command."""
+
+    name = "scripted"
+
+    def __init__(self, law):
+        self.law = law
+        self.notes = []
+
+    def reset(self, params, scenario, dt):
+        self.params = params
+
+    def command(self, state):
+        return self.law(self.params, state)
+
+
+def hold_still(params, state):
+    """No force, no heating: set-points equal to the measured temperatures."""
+    return Command(0.0, state.battery_temp_K, state.cabin_temp_K)

@@ -1,0 +1,60 @@
+import math
+
+import numpy as np
+import pytest
+
+from aevtool.battery import Battery, PowerLimitError, load_ocv
+from aevtool.integrate import rk4_step
+
+
+@pytest.fixture(scope="module")
+def bat(params):
+    return Battery(params.battery)
+
+
+def test_ocv_table_checkpoints(params):
+    """The shipped Samsung INR21700-40T curve, at the values its source quotes."""
+    ocv = load_ocv(params.battery.ocv_table)
+    for soc, v in [(0, 2.500), (0.1, 3.355), (0.2, 3.482), (0.5, 3.738), (0.8, 4.031), (0.9, 4.085), (1.0, 4.200)]:
+        assert ocv(soc) == pytest.approx(v, abs=2e-3)
+
+
+def test_current_step_matches_analytic_ecm(bat, params):
+    """Constant current: SoC falls linearly, V_c = I R1 (1 - exp(-t / R1 C1)), V_t jumps by -I R0."""
+    b = params.battery
+    current, dt = 8.0, 1.0
+    f = lambda t, y: (bat.electrical_derivatives(y[1], current), ())
+    y, t = [0.6, 0.0], 0.0
+    tau = b.r1_ohm * b.c1_F
+    for _ in range(300):
+        y, _, _ = rk4_step(f, t, y, dt)
+        t += dt
+        assert y[0] == pytest.approx(0.6 - current * t / b.capacity_As, abs=1e-12)
+        assert y[1] == pytest.approx(current * b.r1_ohm * (1 - math.exp(-t / tau)), rel=1e-6)
+    v_rest = bat.terminal_V(0.6, 0.0, 0.0)
+    assert bat.terminal_V(0.6, 0.0, current) == pytest.approx(v_rest - current * b.r0_ohm)
+
+
+def test_power_to_current_is_exact(bat):
+    for soc, vc, p in [(0.2, 0.0, 30.0), (0.5, 0.05, 120.0), (0.9, -0.02, -60.0), (0.3, 0.0, 0.0)]:
+        i = bat.cell_current_A(soc, vc, p)
+        assert bat.terminal_V(soc, vc, i) * i == pytest.approx(p, abs=1e-9)
+        assert i == pytest.approx((bat.ocv_V(soc) - vc - math.sqrt((bat.ocv_V(soc) - vc) ** 2 - 4 * bat.p.r0_ohm * p))
+                                  / (2 * bat.p.r0_ohm), abs=1e-9)
+
+
+def test_power_beyond_the_maximum_is_reported(bat):
+    p_max = bat.max_cell_power_W(0.2, 0.0)
+    assert p_max == pytest.approx(bat.ocv_V(0.2) ** 2 / (4 * bat.p.r0_ohm))
+    with pytest.raises(PowerLimitError, match="exceeds the maximum"):
+        bat.cell_current_A(0.2, 0.0, 1.01 * p_max)
+
+
+def test_pack_scaling(bat):
+    assert bat.pack_current_A(2.0) == pytest.approx(112.0)      # 56 in parallel
+    assert bat.pack_voltage_V(3.7) == pytest.approx(370.0)     # 100 in series
+    assert bat.heater_power_W(90.0) == pytest.approx(32400.0)  # I^2 R_h, R_h = 4 ohm
+
+
+def test_joule_heat_is_the_resistors_dissipation(bat):
+    assert bat.joule_heat_cell_W(0.05, 3.0) == pytest.approx(9 * bat.p.r0_ohm + 0.05**2 / bat.p.r1_ohm)

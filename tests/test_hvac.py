@@ -1,0 +1,104 @@
+"""R134a states against reference values; the cycle's energy balance; the surrogate's error bound."""
+import numpy as np
+import pytest
+from scipy.integrate import quad
+
+from aevtool.hvac import HeatPump, coolprop_backend
+from aevtool.hvac_surrogate import SurrogateBackend, fit, surrogate_backend
+
+# NIST Chemistry WebBook (Tillner-Roth & Baehr 1994 EOS), R134a saturation pressures, Pa
+PSAT_REFERENCE = {263.15: 200.60e3, 273.15: 292.80e3, 313.15: 1016.6e3, 323.15: 1317.9e3}
+
+
+@pytest.fixture(scope="module")
+def cp_r134a():
+    return coolprop_backend("R134a", 0.0, 0.0)
+
+
+@pytest.mark.parametrize("temp_K,p_ref", PSAT_REFERENCE.items())
+def test_r134a_saturation_pressure(cp_r134a, temp_K, p_ref):
+    assert cp_r134a.saturation_pressure_Pa(temp_K) == pytest.approx(p_ref, rel=1e-3)
+
+
+def test_isentropic_compression_from_saturated_vapour(cp_r134a):
+    """-10 C saturated vapour to Psat(45 C): h1 = 392.66 kJ/kg, s1 = 1.7334 kJ/(kg K) (IIR reference,
+    NIST WebBook); along the isentrope dh = v dP, so h2s - h1 equals int v dP computed from densities."""
+    import CoolProp.CoolProp as CP
+
+    rho1, h1, s1 = cp_r134a.suction(263.15)
+    assert h1 == pytest.approx(392.66e3, rel=1e-3)
+    assert s1 == pytest.approx(1733.4, rel=1e-3)
+    t = cp_r134a.thermo(263.15, 318.15)
+    p1, p2 = cp_r134a.saturation_pressure_Pa(263.15), cp_r134a.saturation_pressure_Pa(318.15)
+    assert p2 == pytest.approx(1160.2e3, rel=1e-3)
+    v_dp, _ = quad(lambda p: 1.0 / CP.PropsSI("D", "P", p, "S", s1, "R134a"), p1, p2)
+    assert t.dh_isentropic_Jpkg == pytest.approx(v_dp, rel=1e-5)
+    t2 = CP.PropsSI("T", "P", p2, "S", s1, "R134a")
+    assert 323.0 < t2 < 327.0  # superheated above the 318 K condensing temperature
+
+
+def test_cycle_energy_balance(params):
+    hp = HeatPump(params.hvac.__class__(**{**params.hvac.__dict__, "model": "coolprop"}))
+    heat, elec = hp.per_rpm(268.0, 310.0)
+    h = params.hvac
+    cp = coolprop_backend("R134a", 0.0, 0.0)
+    t = cp.thermo(263.0, 315.0)
+    m = h.displacement_m3 / 60 * h.volumetric_efficiency * t.suction_density_kgpm3
+    work = m * t.dh_isentropic_Jpkg / h.isentropic_efficiency
+    assert elec == pytest.approx(work / h.motor_efficiency)
+    # heat to the air = heat taken from outside + compressor work (states 4 -> 1 -> 2 -> 3)
+    assert heat == pytest.approx(m * (t.h1_Jpkg - t.h3_Jpkg) + work)
+    assert 1.0 < heat / elec < 8.0
+
+
+def test_air_loop_is_closed(params):
+    hp = HeatPump(params.hvac)
+    flow = params.cabin.air_flow_kgps * params.cabin.air_cp_JpkgK
+    out = hp.operate(5000.0, 263.0, 263.0, flow)
+    per_rpm_heat, _ = hp.per_rpm(263.0, out.air_in_K)
+    assert out.heat_W == pytest.approx(5000.0 * per_rpm_heat, rel=1e-6)
+    assert out.heat_W == pytest.approx(flow * (out.air_in_K - 263.0))
+    assert hp.rpm_for_heat(out.heat_W, 263.0, 263.0, flow) == pytest.approx(5000.0, rel=1e-6)
+    assert hp.operate(0.0, 263.0, 263.0, flow).heat_W == 0.0
+
+
+def test_surrogate_error_bound_over_the_envelope(params):
+    """<= 0.5 % on COP and heat over ambient 243-293 K, air-in 288-333 K, rpm 800-8000."""
+    exact = HeatPump(params.hvac.__class__(**{**params.hvac.__dict__, "model": "coolprop"}))
+    sur = HeatPump(params.hvac)
+    assert isinstance(sur.backend, SurrogateBackend)
+    worst_heat = worst_cop = 0.0
+    for amb in np.linspace(243.0, 293.0, 11):
+        for air_in in np.linspace(288.0, 333.0, 10):
+            he, ee = exact.per_rpm(amb, air_in)
+            hs, es = sur.per_rpm(amb, air_in)
+            for rpm in (800.0, 3000.0, 8000.0):
+                worst_heat = max(worst_heat, abs(rpm * hs / (rpm * he) - 1))
+            worst_cop = max(worst_cop, abs((hs / es) / (he / ee) - 1))
+    assert worst_heat <= 5e-3 and worst_cop <= 5e-3
+    assert sur.backend.fallbacks == 0
+
+
+def test_other_refrigerant_works(params):
+    hvac = params.hvac.__class__(**{**params.hvac.__dict__, "refrigerant": "R1234yf"})
+    hp = HeatPump(hvac)
+    exact = HeatPump(hvac.__class__(**{**hvac.__dict__, "model": "coolprop"}))
+    h1, e1 = hp.per_rpm(268.0, 310.0)
+    h2, e2 = exact.per_rpm(268.0, 310.0)
+    assert h1 == pytest.approx(h2, rel=5e-3) and e1 == pytest.approx(e2, rel=5e-3)
+    r134a = HeatPump(params.hvac).per_rpm(268.0, 310.0)
+    assert abs(h1 / r134a[0] - 1) > 0.02  # a different fluid really is used
+
+
+def test_unshipped_fit_is_made_on_demand():
+    backend = surrogate_backend("R134a", 3.0, 0.0)
+    exact = coolprop_backend("R134a", 3.0, 0.0)
+    a, b = backend.thermo(260.0, 320.0), exact.thermo(260.0, 320.0)
+    assert a.suction_density_kgpm3 == pytest.approx(b.suction_density_kgpm3, rel=1e-4)
+    assert a.dh_isentropic_Jpkg == pytest.approx(b.dh_isentropic_Jpkg, rel=1e-4)
+
+
+def test_outside_the_fit_falls_back_to_coolprop():
+    backend = SurrogateBackend(fit("R134a"))
+    backend.thermo(200.0 + 40.0, 360.0)
+    assert backend.fallbacks == 1

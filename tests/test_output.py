@@ -1,0 +1,69 @@
+import json
+import re
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from aevtool.baselines import DistancePreheat
+from aevtool.case_studies import case_study_1
+from aevtool.output import CONTRACT_COLUMNS, atomic_write, write_run
+from aevtool.runner import write_result
+from aevtool.simulate import simulate
+
+CONTRACT = Path(__file__).resolve().parents[1] / "docs" / "output-contract.md"
+SUMMARY_KEYS = ["schema", "command", "strategy", "preset", "dt_s", "duration_s", "distance_m", "destination_m",
+                "reached", "arrival_time_s", "deadline_s", "final_soc", "final_battery_temp_K", "battery_window_K",
+                "battery_ready", "cabin_comfort_K", "cabin_comfort_violation_Ks", "energy_J", "energy_Wh_per_km",
+                "solver", "wall_time_s", "parameters", "notes"]
+
+
+@pytest.fixture(scope="module")
+def run(params):
+    return simulate(params, case_study_1(), DistancePreheat())
+
+
+def test_contract_columns_are_the_documented_ones():
+    documented = re.findall(r"^\| (\w+) \|", CONTRACT.read_text(), flags=re.M)
+    assert [c for c in documented if c != "column"] == CONTRACT_COLUMNS
+
+
+def test_written_outputs_follow_the_contract(run, tmp_path):
+    write_result(tmp_path, run, "test")
+    df = pd.read_csv(tmp_path / "timeseries.csv")
+    assert list(df.columns[: len(CONTRACT_COLUMNS)]) == CONTRACT_COLUMNS
+    assert df.time_s.iloc[0] == 0.0
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    for key in SUMMARY_KEYS:
+        assert key in summary, key
+    assert summary["schema"] == 1 and summary["command"] == "case-study 1"
+    assert set(summary["energy_J"]) == {"propulsion", "hvac", "heater", "auxiliary", "total"}
+    assert summary["parameters"]["vehicle"]["mass_kg"] == 1800.0
+    assert (tmp_path / "report.md").read_text().startswith("# test")
+    for fig in ("inputs", "temperatures", "power", "speed"):
+        assert (tmp_path / "figures" / f"{fig}.png").stat().st_size > 1000
+    assert not list(tmp_path.rglob("*.tmp"))
+
+
+def test_summary_energy_is_the_integral_of_the_time_series(run):
+    df = run.timeseries.iloc[:-1]
+    assert run.summary["energy_J"]["total"] == pytest.approx(df.battery_power_W.sum() * 1.0)
+    assert run.summary["reached"] and run.summary["battery_ready"]
+
+
+def test_a_failed_write_leaves_no_file(tmp_path):
+    target = tmp_path / "x.csv"
+
+    def broken(path):
+        path.write_text("half")
+        raise RuntimeError("disk full")
+
+    with pytest.raises(RuntimeError):
+        atomic_write(target, broken)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_missing_contract_column_is_refused(run, tmp_path):
+    with pytest.raises(ValueError, match="lacks contract column"):
+        write_run(tmp_path, run.timeseries.drop(columns=["soc"]), run.summary)
+    assert not (tmp_path / "timeseries.csv").exists()

@@ -1,0 +1,70 @@
+"""Energy books of the coupled plant, and its convergence in dt."""
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from aevtool.baselines import HeatFromStart
+from aevtool.case_studies import case_study_1
+from aevtool.plant import Command, initial_state
+from aevtool.profiles import Sinusoid
+from aevtool.scenario import Scenario
+from aevtool.simulate import energies_J, simulate
+
+from conftest import Scripted
+
+
+def random_law(seed):
+    rng = np.random.default_rng(seed)
+
+    def law(p, s):
+        return Command(float(rng.uniform(-6000, 6000)), s.battery_temp_K + float(rng.uniform(-2, 6)),
+                       s.cabin_temp_K + float(rng.uniform(-2, 6)))
+
+    return law
+
+
+def hilly(ambient, speed, soc, duration):
+    return Scenario("hilly", "test", Sinusoid(0.0, 0.15, 900.0), Sinusoid(ambient, 3.0, 200.0),
+                    initial_state(speed, soc, 290.0, 280.0), max_time_s=duration, speed_max_mps=60.0)
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(seed=st.integers(0, 2**31), ambient=st.floats(245.0, 290.0), speed=st.floats(0.0, 35.0),
+       soc=st.floats(0.3, 0.9))
+def test_energy_books_close_under_random_commands(params, seed, ambient, speed, soc):
+    r = simulate(params, hilly(ambient, speed, soc, 120.0), Scripted(random_law(seed)))
+    df, steps = r.timeseries, r.timeseries.iloc[:-1]
+    b = params.battery
+    # battery_power = propulsion + hvac + heater + auxiliary at every row
+    parts = steps.propulsion_power_W + steps.hvac_power_W + steps.heater_power_W + steps.auxiliary_power_W
+    np.testing.assert_allclose(steps.battery_power_W, parts, rtol=1e-12, atol=1e-9)
+    # the pack current's integral is the SoC change
+    charge = steps.pack_current_A.sum() * 1.0
+    assert charge == pytest.approx((df.soc.iloc[0] - df.soc.iloc[-1]) * b.capacity_As * b.n_parallel, rel=1e-9, abs=1e-6)
+    # chemical energy = energy at the terminals + heat in the resistors + energy stored in C1
+    e = energies_J(df, 1.0)
+    stored = b.n_cells * 0.5 * b.c1_F * (df.vc_V.iloc[-1] ** 2 - df.vc_V.iloc[0] ** 2)
+    chem = steps.chemical_power_W.sum()
+    assert chem == pytest.approx(e["total"] + steps.joule_heat_W.sum() + stored, rel=1e-6, abs=50.0)
+
+
+def test_halving_dt_changes_energies_by_less_than_half_a_percent(params):
+    sc = case_study_1()
+    coarse = simulate(params, sc, HeatFromStart(), dt=1.0).summary["energy_J"]
+    fine = simulate(params, sc, HeatFromStart(), dt=0.5).summary["energy_J"]
+    for k in ("propulsion", "hvac", "heater", "total"):
+        assert fine[k] == pytest.approx(coarse[k], rel=5e-3), k
+
+
+def test_battery_empty_ends_the_run(params):
+    sc = hilly(268.0, 30.0, 0.051, 600.0)
+    r = simulate(params, sc, Scripted(lambda p, s: Command(3000.0, s.battery_temp_K + 5, s.cabin_temp_K + 3)))
+    assert r.summary["end_reason"] == "battery empty"
+    assert any("SoC fell below soc_min" in n for n in r.summary["notes"])
+
+
+def test_rc_branch_shorter_than_dt_is_refused(params):
+    p = params.replace(battery={"c1_F": 10.0})
+    with pytest.raises(ValueError, match="r1_ohm \\* battery.c1_F"):
+        simulate(p, hilly(268.0, 20.0, 0.5, 10.0), Scripted(lambda p, s: Command(0.0, 0.0, 0.0)))
