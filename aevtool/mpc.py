@@ -30,13 +30,22 @@ from .plant import Command, PlantState
 from .scenario import Scenario
 
 N_TANGENTS = 6
+N_TIME_TANGENTS = 8
 AMBIENT_GRID_POINTS = 9
 KJ = 1e-3  # the QP works in kJ, kN, kW, m, s, K
+SOLUTION_VARIABLES = ("Fm", "Fb", "Ph", "Q", "ep", "ehv", "s_c", "s_soc", "s_w", "s_t", "tau")
+OSQP_STATUS = {"solved": "optimal", "solved inaccurate": "optimal_inaccurate",
+               "maximum iterations reached": "user_limit", "primal infeasible": "infeasible",
+               "dual infeasible": "unbounded", "primal infeasible inaccurate": "infeasible_inaccurate",
+               "dual infeasible inaccurate": "unbounded_inaccurate", "run time limit reached": "user_limit"}
 KINETIC_SCALE_KJ = 100.0
 TEMP_NOMINAL_K = 300.0
 SOC_SCALE = 1e-3                      # the SoC variable is in per mille
 SOC_SLACK_WEIGHT_PER_PERMILLE = 3e3   # kJ; one per mille of SoC is ~300 kJ at the pack
 SPEED_SLACK_WEIGHT_PER_KJ = 50.0      # a speed bound is held unless it cannot be (e.g. at the start)
+# The time tangents make the speed problem piecewise linear, so among equally good speed profiles
+# one is picked by a small penalty on kinetic-energy changes between nodes (kJ per (100 kJ)^2).
+SPEED_SMOOTHING = 1.0
 PROXIMAL_WEIGHTS = (1e-2, 1e-3, 1e-3)  # kJ/kN^2, kJ/kW^2, kJ/kW^2
 
 
@@ -86,8 +95,8 @@ class MPCProblem:
         self.e_keep, self.e_gain_dx = P(n), P(n)          # kinetic energy step (drag, implicit-midpoint)
         self.e_const = P(n)                              # minus the grade + rolling work, kJ
         self.fm_lo, self.fm_hi = P(n), P(n)              # motor force bounds, kN
+        self.fb_lo = P(n)                                # friction-brake bound (1 g), kN
         self.dx_over_eta, self.dx_eta_regen = P(n, nonneg=True), P(n, nonneg=True)
-        self.dt = P(n, nonneg=True)                      # interval durations along the previous plan
         self.tb_keep, self.tb_gain, self.tb_const = P(n), P(n), P(n)
         self.tc_keep, self.tc_gain, self.tc_const = P(n), P(n), P(n)
         self.q_max = P(n, nonneg=True)                   # heat-pump heat, kW
@@ -96,8 +105,9 @@ class MPCProblem:
         self.kappa = P(n, nonneg=True)                   # SoC per kJ at the pack
         self.kappa_dt = P(n, nonneg=True)                # SoC per kW of heater over the interval
         self.soc_const = P(n)                            # SoC for auxiliary + Joule along the plan
-        self.time_coef = P(n, nonneg=True)
-        self.time_budget = P()                           # deadline - now - linearisation constant
+        self.time_slope = P((n, N_TIME_TANGENTS))        # tangents of dt = dx sqrt(m / 2E), s per kJ
+        self.time_icpt = P((n, N_TIME_TANGENTS))
+        self.time_budget = P()                           # deadline - margin - now, s
         self.comfort_lo = P(n + 1)
         self.comfort_hi = P(n + 1)
         self.comfort_weight = P(n + 1, nonneg=True)
@@ -117,16 +127,20 @@ class MPCProblem:
         self.Tb = TEMP_NOMINAL_K + self._tb
         self.Tc = TEMP_NOMINAL_K + self._tc
         self.soc = soc_nominal + SOC_SCALE * self._soc
-        self.Fm, self.Fb = V(n), V(n, nonpos=True)
-        self.Ph, self.Q = V(n, nonneg=True), V(n, nonneg=True)
-        self.ep, self.ehv = V(n), V(n, nonneg=True)
-        self.s_c, self.s_soc = V(n + 1, nonneg=True), V(n + 1, nonneg=True)
-        self.s_w, self.s_t = V(nonneg=True), V(nonneg=True)
-        self.s_v = V(n, nonneg=True)                     # speed-bound slack, kJ of kinetic energy
+        # (sign bounds are written as constraints, so the compiled QP keeps these very variables)
+        self.Fm, self.Fb = V(n), V(n)
+        self.Ph, self.Q = V(n), V(n)
+        self.ep, self.ehv = V(n), V(n)
+        self.s_c, self.s_soc = V(n + 1), V(n + 1)
+        self.s_w, self.s_t = V(), V()
+        self.s_v = V(n)                                  # speed-bound slack, kJ of kinetic energy
+        self.tau = V(n)                                  # interval durations, s
 
         E, Tb, Tc, soc = self.E, self.Tb, self.Tc, self.soc
         mul = cp.multiply
         cons = [
+            self.Fb <= 0, self.Fb >= self.fb_lo, self.Ph >= 0, self.Q >= 0, self.ehv >= 0, self.s_c >= 0, self.s_soc >= 0,
+            self.s_w >= 0, self.s_t >= 0, self.s_v >= 0,
             E[0] == self.E0, Tb[0] == self.Tb0, Tc[0] == self.Tc0, soc[0] == self.soc0,
             E[1:] == mul(self.e_keep, E[:-1]) + mul(self.e_gain_dx, self.Fm + self.Fb) + self.e_const,
             E[1:] + self.s_v >= self.e_min, E[1:] - self.s_v <= self.e_max,
@@ -137,24 +151,165 @@ class MPCProblem:
             self.Ph <= self.ph_max, self.Q <= self.q_max, Tb <= self.tb_max,
             soc[1:] == soc[:-1] - mul(self.kappa, self.ep + self.ehv) - mul(self.kappa_dt, self.Ph) - self.soc_const,
             self._soc + self.s_soc >= (self.soc_min - soc_nominal) / SOC_SCALE,
-            cp.sum(mul(self.time_coef, E[:-1] + E[1:])) >= -self.time_budget - self.s_t,
+            cp.sum(self.tau) <= self.time_budget + self.s_t,
             Tc + self.s_c >= self.comfort_lo, Tc - self.s_c <= self.comfort_hi,
             Tb[n] + self.s_w >= self.window_lo, Tb[n] - self.s_w <= self.window_hi,
         ]
         for j in range(N_TANGENTS):
             cons.append(self.ehv >= mul(self.hv_slope_dt[:, j], self.Q) + self.hv_icpt_dt[:, j])
+        e_mid = 0.5 * (E[:-1] + E[1:])
+        for j in range(N_TIME_TANGENTS):
+            cons.append(self.tau >= mul(self.time_slope[:, j], e_mid) + self.time_icpt[:, j])
         objective = (self.w[0] * cp.sum(self.ehv) + self.w[1] * cp.sum(self.ep) + self.heater_cost @ self.Ph
                      + self.slack_w[0] * self.s_w + self.slack_w[1] * self.s_t
                      + self.slack_w[2] * cp.sum(self.s_soc) + self.comfort_weight @ self.s_c
                      + self.slack_w[4] * cp.sum(self.s_v)
                      + self.slack_w[3] * cp.sum_squares(self.Fm[1:] - self.Fm[:-1])
+                     + SPEED_SMOOTHING * cp.sum_squares(self._e[1:] - self._e[:-1])
                      + PROXIMAL_WEIGHTS[0] * cp.sum_squares(self.Fm - self.fm_bar)
                      + PROXIMAL_WEIGHTS[1] * cp.sum_squares(self.Ph - self.ph_bar)
                      + PROXIMAL_WEIGHTS[2] * cp.sum_squares(self.Q - self.q_bar))
         self.problem = cp.Problem(cp.Minimize(objective), cons)
 
+        self.parameter_names = [k for k, v in vars(self).items() if isinstance(v, cp.Parameter)]
+        self._nominal = (kinetic_nominal_kJ, soc_nominal)
+        self._osqp = None
+        self.value = None  # objective of the last solve
+
     def is_dpp(self) -> bool:
         return self.problem.is_dpp()
+
+    def _read_out(self, var: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """Solution in physical units from the decision variables' values."""
+        e_nom, soc_nom = self._nominal
+        out = {k: var[k] for k in SOLUTION_VARIABLES}
+        out["E"] = e_nom + KINETIC_SCALE_KJ * var["_e"]
+        out["Tb"] = TEMP_NOMINAL_K + var["_tb"]
+        out["Tc"] = TEMP_NOMINAL_K + var["_tc"]
+        out["soc"] = soc_nom + SOC_SCALE * var["_soc"]
+        return out
+
+    def _assign(self, values: dict[str, np.ndarray]) -> None:
+        for name in self.parameter_names:
+            getattr(self, name).value = values[name]
+
+    def solve_reference(self, values: dict, solver: str, options: dict):
+        """Solve through CVXPY (the readable reference). Returns (status, solution, solver ms)."""
+        import cvxpy as cp
+
+        self._assign(values)
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", UserWarning)  # "inaccurate" is counted as a status instead
+                self.problem.solve(solver=solver, **{"warm_start": True, **options})
+        except cp.error.SolverError:
+            return "solver_error", None, None
+        status = self.problem.status
+        self.value = self.problem.value
+        if self._e.value is None:
+            return status, None, None
+        stats = self.problem.solver_stats
+        ms = stats.solve_time * 1e3 if stats is not None and stats.solve_time is not None else None
+        names = ("_e", "_tb", "_tc", "_soc", *SOLUTION_VARIABLES)
+        return status, self._read_out({k: np.asarray(getattr(self, k).value, float) for k in names}), ms
+
+    def _compile(self, values: dict, options: dict) -> None:
+        """Take CVXPY's compiled map from the parameter vector to OSQP's data (its DPP cache) and turn
+        it into index arrays, so that each step forms A, l, u, q with one sparse product and no
+        matrix assembly; OSQP is set up once. Checked against CVXPY's own data before use."""
+        import cvxpy as cp
+        import osqp
+        import scipy.sparse as sp
+
+        self._assign(values)
+        data, _, _ = self.problem.get_problem_data(cp.OSQP)
+        pp = data["param_prob"]
+        P, q, _, AF, bg = pp.apply_parameters(keep_zeros=True, quad_obj=True)  # fills CVXPY's caches
+        self._pp, self._neq = pp, pp.cone_dims.zero
+        ids = {name: getattr(self, name).id for name in self.parameter_names}
+        self._cols = {name: (pp.param_id_to_col[ids[name]], pp.param_id_to_size[ids[name]])
+                      for name in self.parameter_names}
+        self._total = pp.total_param_size
+        names = ("_e", "_tb", "_tc", "_soc", *SOLUTION_VARIABLES)
+        self._slices = {k: (pp.var_id_to_col[getattr(self, k).id], getattr(self, k).size) for k in names}
+        red = pp.reduced_A
+        indices, indptr, shape = red.problem_data_index
+        m, n = shape[0], shape[1] - 1
+        # label every value CVXPY computes (1-based), and see where each label lands in A and b
+        M = sp.csc_matrix((np.arange(1.0, len(indices) + 1), indices, indptr), shape=shape)
+        b_col = M[:, [n]].tocoo()
+        lab = M[:, :n].tocoo()
+        forced = red.mapping_nonzero if red.mapping_nonzero is not None else np.array([], dtype=int)
+        rows = np.concatenate([lab.row, forced % m])
+        cols = np.concatenate([lab.col, forced // m])
+        vals = np.concatenate([lab.data, np.zeros(forced.size)])
+        # CSC order: by column, then row; duplicates (a forced zero where a label is) keep the label
+        order = np.lexsort((-vals, rows, cols))
+        rows, cols, vals = rows[order], cols[order], vals[order]
+        first = np.ones(len(rows), dtype=bool)
+        first[1:] = (rows[1:] != rows[:-1]) | (cols[1:] != cols[:-1])
+        rows, cols, vals = rows[first], cols[first], vals[first]
+        self._A_src = np.maximum(vals.astype(int) - 1, 0)
+        self._A_has = vals > 0
+        self._A_struct = (rows.astype(np.int32), np.searchsorted(cols, np.arange(n + 1)).astype(np.int32), (m, n))
+        self._b_rows, self._b_src = b_col.row, b_col.data.astype(int) - 1
+        self._m = m
+        self._red_A = red.reduced_mat
+        self._q_tensor = pp.q
+        self._P_red = pp.reduced_P.reduced_mat
+        pv = self._param_vector(values)
+        A, l, u, qv = self._data(pv)
+        A_ref = sp.csc_matrix(AF)
+        if (abs(A - A_ref).max() > 1e-9 * max(1.0, abs(A_ref).max()) or not np.allclose(l, -np.asarray(bg))
+                or not np.allclose(qv, q)):
+            raise RuntimeError("the compiled QP map does not reproduce CVXPY's own data")
+        self._P_flat = self._P_red @ pv
+        self._osqp = osqp.OSQP()
+        self._osqp.setup(sp.csc_matrix(sp.triu(P, format="csc")), qv, A, l, u, verbose=False, **options)
+
+    def _param_vector(self, values: dict) -> np.ndarray:
+        pv = np.zeros(self._total + 1)
+        pv[-1] = 1.0
+        for name, (col, size) in self._cols.items():
+            pv[col:col + size] = np.asarray(values[name], float).ravel(order="F")
+        return pv
+
+    def _data(self, pv: np.ndarray):
+        import scipy.sparse as sp
+
+        flat = self._red_A @ pv
+        indices, indptr, shape = self._A_struct
+        A = sp.csc_matrix((np.where(self._A_has, flat[self._A_src], 0.0), indices, indptr), shape=shape)
+        b = np.zeros(self._m)
+        b[self._b_rows] = flat[self._b_src]
+        l = -b
+        u = l.copy()
+        u[self._neq:] = np.inf
+        qfull = np.asarray(self._q_tensor @ pv).ravel()
+        self.offset = qfull[-1]
+        return A, l, u, qfull[:-1]
+
+    def solve_fast(self, values: dict, options: dict):
+        """Solve the compiled QP with OSQP directly, updating only its numbers and warm-starting from
+        the previous solution. Returns (status, solution, solver ms)."""
+        if self._osqp is None:
+            self._compile(values, options)
+        else:
+            pv = self._param_vector(values)
+            if not np.array_equal(self._P_red @ pv, self._P_flat):
+                self._osqp = None  # the quadratic weights changed: set up afresh
+                return self.solve_fast(values, options)
+            A, l, u, q = self._data(pv)
+            self._osqp.update(q=q, l=l, u=u, Ax=A.data)
+        res = self._osqp.solve(raise_error=False)
+        status = OSQP_STATUS.get(res.info.status, "solver_error")
+        ms = res.info.solve_time * 1e3
+        if status not in ("optimal", "optimal_inaccurate"):
+            return status, None, ms
+        self.value = res.info.obj_val + self.offset
+        x = res.x
+        var = {k: (x[c:c + n] if n > 1 else np.float64(x[c])) for k, (c, n) in self._slices.items()}
+        return status, self._read_out(var), ms
 
 
 class MPCStrategy:
@@ -163,10 +318,23 @@ class MPCStrategy:
     name = "mpc"
     description = "system-level MPC (CVXPY + OSQP), distance-domain horizon to the charger"
 
-    def __init__(self, iterations_at_start: int = 4, solver_options: dict | None = None):
+    def __init__(self, iterations_at_start: int = 4, solver_options: dict | None = None, solver: str = "OSQP",
+                 fast: bool = True):
+        """OSQP runs on the compiled QP directly (`fast`) or through CVXPY's own solve (the readable
+        reference the fast path is tested against); another `solver` (e.g. CLARABEL) solves through
+        CVXPY as an accurate reference, `solver_options` then replacing OSQP's defaults."""
         self.iterations_at_start = iterations_at_start
-        self.solver_options = {"eps_abs": 1e-3, "eps_rel": 1e-3, "max_iter": 4000, "polish": False,
-                               "adaptive_rho_interval": 25,
+        self.solver = solver
+        self.fast = fast and solver == "OSQP"
+        if solver != "OSQP":
+            self.solver_options = dict(solver_options or {})
+            self.notes = []
+            return
+        import osqp
+
+        polish = "polish" if int(osqp.__version__.split(".")[0]) < 1 else "polishing"
+        self.solver_options = {"eps_abs": 1e-3, "eps_rel": 1e-3, "max_iter": 4000, "adaptive_rho_interval": 25,
+                               polish: False,
                                **(solver_options or {})}
         self.notes: list[str] = []
 
@@ -195,6 +363,8 @@ class MPCStrategy:
         s0 = scenario.initial
         mean_speed = (scenario.destination_m - s0.position_m) / scenario.deadline_s
         self.qp = MPCProblem(self.n, 0.5 * params.vehicle.mass_kg * mean_speed**2 * KJ, s0.soc)
+        v_j = np.geomspace(max(scenario.speed_min_mps, 1.0), scenario.speed_max_mps, N_TIME_TANGENTS - 1)
+        self.time_tangent_E_kJ = 0.5 * params.vehicle.mass_kg * v_j**2 * KJ
         self.plan = self._initial_plan(s0, mean_speed)
         for _ in range(self.iterations_at_start):
             self._solve(s0, record=False)
@@ -207,18 +377,28 @@ class MPCStrategy:
                 "fb_N": np.zeros(2), "i_cell_A": np.zeros(2)}
 
     def _grid(self, s: PlantState) -> np.ndarray:
+        """Node positions from the vehicle to the charger: `fine_steps` intervals of one control
+        step, the rest sharing the remaining distance. When fewer than `nodes` control steps remain,
+        the intervals stay one step long and the unused nodes sit at the charger (zero-length
+        intervals), so the QP keeps its size without ever-shorter, ill-conditioned intervals."""
         remaining = self.scenario.destination_m - s.position_m
         step = max(s.speed_mps, 1.0) * self.dt
-        fine = self.fine
-        if fine * step >= 0.5 * remaining:
-            return s.position_m + np.linspace(0.0, remaining, self.n + 1)
+        if remaining <= self.n * step:
+            k = max(1, math.ceil(remaining / step - 1e-9))
+            used = s.position_m + np.linspace(0.0, remaining, k + 1)
+            return np.concatenate([used, np.full(self.n - k, self.scenario.destination_m)])
+        fine = min(self.fine, int(remaining / step) - (self.n - self.fine))
+        fine = max(fine, 0)
         head = s.position_m + step * np.arange(fine + 1)
         tail = np.linspace(head[-1], self.scenario.destination_m, self.n - fine + 1)[1:]
         return np.concatenate([head, tail])
 
     # ---- one QP ---------------------------------------------------------------------------------
-    def _set_parameters(self, s: PlantState, x: np.ndarray) -> dict:
-        p, sc, qp, n = self.params, self.scenario, self.qp, self.n
+    def _parameters(self, s: PlantState, x: np.ndarray) -> tuple[dict, dict]:
+        """Every QP parameter's value for the grid `x` along the previous plan, and the plan's
+        quantities the solution's read-out needs."""
+        p, sc, n = self.params, self.scenario, self.n
+        v: dict[str, np.ndarray] = {}
         veh, bat, cab = p.vehicle, p.battery, p.cabin
         plan = self.plan
         dx = np.diff(x)
@@ -237,118 +417,118 @@ class MPCStrategy:
         cos_t, sin_t = 1 / np.sqrt(1 + g**2), g / np.sqrt(1 + g**2)
         f_grade_kN = (veh.rolling_coeff * cos_t + sin_t) * veh.mass_kg * veh.gravity_mps2 * KJ
         denom = 1 + 0.5 * gamma * dx
-        qp.e_keep.value = (1 - 0.5 * gamma * dx) / denom
-        qp.e_gain_dx.value = dx / denom
-        qp.e_const.value = -dx * f_grade_kN / denom
+        v["e_keep"] = (1 - 0.5 * gamma * dx) / denom
+        v["e_gain_dx"] = dx / denom
+        v["e_const"] = -dx * f_grade_kN / denom
         vlim = np.maximum(v_mid, 1.0)
-        qp.fm_hi.value = np.minimum(veh.max_force_N, veh.max_power_W * veh.drivetrain_efficiency / vlim) * KJ
-        qp.fm_lo.value = -np.minimum(veh.max_force_N, veh.max_regen_power_W / (max(veh.regen_efficiency, 1e-9) * vlim)) * KJ
-        qp.dx_over_eta.value = dx / veh.drivetrain_efficiency
-        qp.dx_eta_regen.value = dx * veh.regen_efficiency
-        qp.dt.value = dt
+        v["fm_hi"] = np.minimum(veh.max_force_N, veh.max_power_W * veh.drivetrain_efficiency / vlim) * KJ
+        v["fm_lo"] = -np.minimum(veh.max_force_N, veh.max_regen_power_W / (max(veh.regen_efficiency, 1e-9) * vlim)) * KJ
+        v["fb_lo"] = np.where(dx > 0.0, -veh.mass_kg * veh.gravity_mps2 * KJ, 0.0)
+        v["fm_hi"][dx <= 0.0] = 0.0
+        v["fm_lo"][dx <= 0.0] = 0.0
+        v["dx_over_eta"] = dx / veh.drivetrain_efficiency
+        v["dx_eta_regen"] = dx * veh.regen_efficiency
         # battery thermal (pack level), exact first-order step with the input held
         C_b, UA_b = bat.heat_capacity_pack_JpK, bat.ua_pack_WpK
         i_cell = np.interp(x[:-1], plan["x"], plan["i_cell_A"])
         joule_pack_W = bat.n_cells * (bat.r0_ohm + bat.r1_ohm) * i_cell**2
         a = np.exp(-dt * UA_b / C_b)
-        qp.tb_keep.value = a
-        qp.tb_gain.value = (1 - a) / UA_b / KJ
-        qp.tb_const.value = (1 - a) * (amb + joule_pack_W / UA_b)
+        v["tb_keep"] = a
+        v["tb_gain"] = (1 - a) / UA_b / KJ
+        v["tb_const"] = (1 - a) * (amb + joule_pack_W / UA_b)
         # cabin air: C dT = Q - (UA + (1 - r) m cp)(T - T_amb)
         C_c = cabin_heat_capacity_JpK(cab)
         UA_c = cab.ua_WpK + (1 - cab.recirculation) * self.air_flow_WpK
         a = np.exp(-dt * UA_c / C_c)
-        qp.tc_keep.value = a
-        qp.tc_gain.value = (1 - a) / UA_c / KJ
-        qp.tc_const.value = (1 - a) * amb
+        v["tc_keep"] = a
+        v["tc_gain"] = (1 - a) / UA_c / KJ
+        v["tc_const"] = (1 - a) * amb
         reserve = np.full(n, 1.0 - p.mpc.actuator_reserve)
         reserve[0] = 1.0
+        reserve[dx <= 0.0] = 0.0  # nothing acts over the zero-length intervals at the charger
         q_max, slope, icpt = self.hvac_map.at(amb)
-        qp.q_max.value = q_max * KJ * reserve
-        qp.hv_slope_dt.value = slope * dt[:, None]
-        qp.hv_icpt_dt.value = icpt * KJ * dt[:, None]
+        v["q_max"] = q_max * KJ * reserve
+        v["hv_slope_dt"] = slope * dt[:, None]
+        v["hv_icpt_dt"] = icpt * KJ * dt[:, None]
         # SoC: charge = energy / pack OCV along the plan
         soc_bar = np.interp(x[:-1], plan["x"], plan["soc"]) if "soc" in plan else np.full(n, s.soc)
         ocv_pack = np.interp(soc_bar, self.ocv.soc, self.ocv.ocv_V) * bat.n_series
         q_pack = bat.capacity_As * bat.n_parallel
-        qp.kappa.value = 1 / (q_pack * ocv_pack * KJ)
-        qp.kappa_dt.value = qp.kappa.value * dt
-        qp.soc_const.value = (p.auxiliary.power_W + joule_pack_W) * dt / (q_pack * ocv_pack)
-        # deadline: sum dt_k (1.5 - 0.5 E_mid/E_mid_bar) <= budget
-        qp.time_coef.value = 0.25 * dt / (e_mid * KJ)
-        margin = p.mpc.deadline_margin_s
-        qp.time_budget.value = (sc.deadline_s - margin - s.time_s) - 1.5 * dt.sum()
+        v["kappa"] = 1 / (q_pack * ocv_pack * KJ)
+        v["kappa_dt"] = v["kappa"] * dt
+        v["soc_const"] = (p.auxiliary.power_W + joule_pack_W) * dt / (q_pack * ocv_pack)
+        # deadline: dt_k = dx_k sqrt(m / 2 E) is convex in E; held by tangents at speeds across the bounds
+        # (fixed tangents across the speed range, and one at each interval's point of the previous plan)
+        e_j = np.empty((n, N_TIME_TANGENTS))
+        e_j[:, :-1] = self.time_tangent_E_kJ
+        e_j[:, -1] = e_mid * KJ
+        f_j = np.sqrt(veh.mass_kg * KJ / 2.0) * e_j**-0.5
+        v["time_slope"] = dx[:, None] * (-0.5 * f_j / e_j)
+        v["time_icpt"] = dx[:, None] * (1.5 * f_j)
+        v["time_budget"] = sc.deadline_s - p.mpc.deadline_margin_s - s.time_s
         # comfort after warm-up, bounds
         # a node is held to the comfort band if it, or the interval that follows it, is after warm-up
         after = t_nodes >= sc.warmup_s
         after[:-1] |= t_nodes[1:] > sc.warmup_s
         lo, hi = sc.cabin_comfort_K if sc.cabin_comfort_K else (0.0, 1000.0)
-        qp.comfort_lo.value = np.where(after, lo + p.mpc.comfort_margin_K, 0.0)
-        qp.comfort_hi.value = np.full(n + 1, hi - p.mpc.comfort_margin_K)
+        v["comfort_lo"] = np.where(after, lo + p.mpc.comfort_margin_K, 0.0)
+        v["comfort_hi"] = np.full(n + 1, hi - p.mpc.comfort_margin_K)
         w_c = p.mpc.comfort_slack_weight_perKs * KJ
-        qp.comfort_weight.value = w_c * np.concatenate([[0.0], dt])
+        # (a floor on the weight keeps every slack at its least value, also at zero-length intervals)
+        v["comfort_weight"] = w_c * np.concatenate([[0.0], np.maximum(dt, 1e-3)])
         wlo, whi = sc.battery_window_K
-        qp.window_lo.value = wlo + p.mpc.window_margin_K
-        qp.window_hi.value = whi - p.mpc.window_margin_K
-        qp.e_min.value = 0.5 * veh.mass_kg * sc.speed_min_mps**2 * KJ
-        qp.e_max.value = 0.5 * veh.mass_kg * sc.speed_max_mps**2 * KJ
-        qp.ph_max.value = bat.heater_max_power_W * KJ * reserve
-        qp.tb_max.value = bat.temp_max_K
-        qp.soc_min.value = bat.soc_min
-        qp.w.value = np.array([p.mpc.w_hvac, p.mpc.w_propulsion])
-        qp.heater_cost.value = p.mpc.w_heater * dt
-        qp.slack_w.value = np.array([p.mpc.window_slack_weight_perK * KJ, p.mpc.deadline_slack_weight_pers * KJ,
+        v["window_lo"] = wlo + p.mpc.window_margin_K
+        v["window_hi"] = whi - p.mpc.window_margin_K
+        v["e_min"] = 0.5 * veh.mass_kg * sc.speed_min_mps**2 * KJ
+        v["e_max"] = 0.5 * veh.mass_kg * sc.speed_max_mps**2 * KJ
+        v["ph_max"] = bat.heater_max_power_W * KJ * reserve
+        v["tb_max"] = bat.temp_max_K
+        v["soc_min"] = bat.soc_min
+        v["w"] = np.array([p.mpc.w_hvac, p.mpc.w_propulsion])
+        v["heater_cost"] = p.mpc.w_heater * dt
+        v["slack_w"] = np.array([p.mpc.window_slack_weight_perK * KJ, p.mpc.deadline_slack_weight_pers * KJ,
                                      SOC_SLACK_WEIGHT_PER_PERMILLE, p.mpc.force_rate_weight,
                                      SPEED_SLACK_WEIGHT_PER_KJ])
-        qp.fm_bar.value = np.interp(x[:-1], plan["x"], plan["fm_N"]) * KJ
-        qp.ph_bar.value = np.interp(x[:-1], plan["x"], plan["ph_W"]) * KJ
-        qp.q_bar.value = np.interp(x[:-1], plan["x"], plan["q_W"]) * KJ
-        qp.E0.value = 0.5 * veh.mass_kg * s.speed_mps**2 * KJ
-        qp.Tb0.value = s.battery_temp_K
-        qp.Tc0.value = s.cabin_temp_K
-        qp.soc0.value = s.soc
-        return {"x": x, "t": t_nodes, "dt": dt, "amb": amb, "q_pack": q_pack, "ocv_pack": ocv_pack}
+        v["fm_bar"] = np.interp(x[:-1], plan["x"], plan["fm_N"]) * KJ
+        v["ph_bar"] = np.interp(x[:-1], plan["x"], plan["ph_W"]) * KJ
+        v["q_bar"] = np.interp(x[:-1], plan["x"], plan["q_W"]) * KJ
+        v["E0"] = 0.5 * veh.mass_kg * s.speed_mps**2 * KJ
+        v["Tb0"] = s.battery_temp_K
+        v["Tc0"] = s.cabin_temp_K
+        v["soc0"] = s.soc
+        return v, {"x": x, "t": t_nodes, "dt": dt, "amb": amb, "q_pack": q_pack, "ocv_pack": ocv_pack}
 
     def _solve(self, s: PlantState, record: bool = True) -> bool:
-        import cvxpy as cp
-
-        x = self._grid(s)
-        ctx = self._set_parameters(s, x)
-        qp = self.qp
         t0 = time.perf_counter()
-        try:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", UserWarning)  # "inaccurate" is counted below instead
-                qp.problem.solve(solver=cp.OSQP, warm_start=True, **self.solver_options)
-            status = qp.problem.status
-            ok = status in ("optimal", "optimal_inaccurate") and qp.E.value is not None
-        except cp.error.SolverError:
-            status, ok = "solver_error", False
+        x = self._grid(s)
+        values, ctx = self._parameters(s, x)
+        if self.fast:
+            status, sol, solver_ms = self.qp.solve_fast(values, self.solver_options)
+        else:
+            status, sol, solver_ms = self.qp.solve_reference(values, self.solver, self.solver_options)
+        ok = status in ("optimal", "optimal_inaccurate")
         if record:
+            self.solve_ms.append((time.perf_counter() - t0) * 1e3)
             self.statuses[status] += 1
-        elapsed = (time.perf_counter() - t0) * 1e3
-        if record:
-            self.solve_ms.append(elapsed)
-            stats = qp.problem.solver_stats
-            if stats is not None and stats.solve_time is not None:
-                self.osqp_ms.append(stats.solve_time * 1e3)
+            if solver_ms is not None:
+                self.osqp_ms.append(solver_ms)
         if not ok:
             if record:
                 self.failures += 1
             return False
-        veh = self.params.vehicle
-        E = np.maximum(qp.E.value / KJ, 1.0)
-        v = np.sqrt(2 * E / veh.mass_kg)
-        bat = self.params.battery
-        p_batt_W = (qp.ep.value + qp.ehv.value) / KJ / ctx["dt"] + qp.Ph.value / KJ + self.params.auxiliary.power_W
+        self.q_max_now_W = values["q_max"][0] / KJ
+        veh, bat = self.params.vehicle, self.params.battery
+        v = np.sqrt(2 * np.maximum(sol["E"] / KJ, 1.0) / veh.mass_kg)
+        dt = np.where(ctx["dt"] > 0, ctx["dt"], 1.0)  # zero-length intervals at the charger carry no energy
+        p_batt_W = (sol["ep"] + sol["ehv"]) / KJ / dt + sol["Ph"] / KJ + self.params.auxiliary.power_W
         i_cell = p_batt_W / (ctx["ocv_pack"] / bat.n_series) / bat.n_cells
         pad = lambda a: np.concatenate([a, a[-1:]])  # noqa: E731
-        self.plan = {"x": x, "t": ctx["t"], "v": v, "q_W": pad(qp.Q.value / KJ), "ph_W": pad(qp.Ph.value / KJ),
-                     "tc_K": qp.Tc.value, "tb_K": qp.Tb.value, "soc": qp.soc.value,
-                     "fm_N": pad(qp.Fm.value / KJ), "fb_N": pad(qp.Fb.value / KJ), "i_cell_A": pad(i_cell),
-                     "slack": {"window_K": float(qp.s_w.value), "deadline_s": float(qp.s_t.value),
-                               "soc": float(qp.s_soc.value.max()) * SOC_SCALE, "comfort_K": float(qp.s_c.value[1:].max())}}
-        if record and float(qp.s_soc.value.max()) > 0.1 and not self._warned_unreachable:
+        self.plan = {"x": x, "t": ctx["t"], "v": v, "q_W": pad(sol["Q"] / KJ), "ph_W": pad(sol["Ph"] / KJ),
+                     "tc_K": sol["Tc"], "tb_K": sol["Tb"], "soc": sol["soc"],
+                     "fm_N": pad(sol["Fm"] / KJ), "fb_N": pad(sol["Fb"] / KJ), "i_cell_A": pad(i_cell),
+                     "slack": {"window_K": float(sol["s_w"]), "deadline_s": float(sol["s_t"]),
+                               "soc": float(sol["s_soc"].max()) * SOC_SCALE, "comfort_K": float(sol["s_c"][1:].max())}}
+        if record and float(sol["s_soc"].max()) > 0.1 and not self._warned_unreachable:
             self._warned_unreachable = True
             self.notes.append(f"t = {s.time_s:.0f} s: the MPC's plan needs the SoC below soc_min = "
                               f"{bat.soc_min}: the destination cannot be reached with the energy left")
@@ -361,7 +541,7 @@ class MPCStrategy:
             force = self.plan["fm_N"][0] + self.plan["fb_N"][0]
             # OSQP meets bounds to its tolerance; the actuators' own ranges are exact
             heater_W = min(self.plan["ph_W"][0], self.params.battery.heater_max_power_W)
-            heat_W = min(self.plan["q_W"][0], self.qp.q_max.value[0] / KJ)
+            heat_W = min(self.plan["q_W"][0], self.q_max_now_W)
         else:
             self.fallbacks += 1
             plan = self.plan

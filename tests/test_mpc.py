@@ -1,0 +1,160 @@
+"""The system-level MPC: DPP, a small problem with a known optimum, and closed-loop behaviour."""
+import math
+
+import numpy as np
+import pytest
+from scipy.optimize import brentq
+
+from aevtool.baselines import BASELINES
+from aevtool.case_studies import case_study_1
+from aevtool.mpc import MPCProblem, MPCStrategy
+from aevtool.plant import initial_state
+from aevtool.profiles import constant
+from aevtool.runner import meets_requirements
+from aevtool.scenario import Scenario
+from aevtool.simulate import simulate
+
+
+def test_problem_is_dpp():
+    assert MPCProblem(12, 700.0, 0.2).is_dpp()
+
+
+def flat_trip(params, distance=8000.0, deadline=300.0, ambient=270.0, battery=300.0):
+    return Scenario("flat", "test", constant(0.0), constant(ambient),
+                    initial_state(distance / deadline, 0.5, battery, 294.0), destination_m=distance,
+                    deadline_s=deadline, battery_window_K=(313.15, 315.15), cabin_comfort_K=(293.15, 297.15),
+                    warmup_s=0.0, speed_min_mps=15.0, speed_max_mps=40.0, max_time_s=400.0)
+
+
+def coast(params, v_from, v_to):
+    """Closed-form time and distance of a coast-down (F = 0) on a flat road."""
+    v = params.vehicle
+    a = v.rolling_coeff * v.mass_kg * v.gravity_mps2
+    c = 0.5 * v.air_density_kgpm3 * v.frontal_area_m2 * v.drag_coeff
+    k = math.sqrt(c / a)
+    t = v.mass_kg / math.sqrt(a * c) * (math.atan(v_from * k) - math.atan(v_to * k))
+    d = v.mass_kg / (2 * c) * math.log((a + c * v_from**2) / (a + c * v_to**2))
+    return t, d
+
+
+def test_known_optimum_on_a_flat_road(params):
+    """Flat road, constant ambient, no regeneration, free arrival speed >= v_min. Least propulsion
+    energy for a fixed time is cruise at constant speed, then coast (F = 0) down to v_min at the
+    charger (kinetic energy left on arrival is lost); the cruise speed follows from the closed-form
+    coast-down.
+    Least heater energy to end at the window's edge heats at full power as late as possible (the loss
+    h A (T - T_amb) grows with T), from the closed form of the first-order pack model."""
+    params = params.replace(vehicle={"regen_efficiency": 0.0})
+    sc = flat_trip(params)
+    mpc = MPCStrategy(iterations_at_start=10, solver="CLARABEL")  # the formulation's optimum, solved tightly
+    mpc.reset(params, sc, 1.0)
+    plan = mpc.plan
+    budget = sc.deadline_s - params.mpc.deadline_margin_s
+    assert plan["t"][-1] == pytest.approx(budget, abs=0.5)
+    assert plan["v"][-1] == pytest.approx(sc.speed_min_mps, abs=1.0)
+    # cruise speed v_c: D = d_coast(v_c) + v_c (T - t_coast(v_c)); the start's 26.7 m/s is raised to v_c
+    v0, m = sc.initial.speed_mps, params.vehicle.mass_kg
+    v_c = brentq(lambda vc: coast(params, vc, sc.speed_min_mps)[1]
+                 + vc * (budget - coast(params, vc, sc.speed_min_mps)[0]) - sc.destination_m, 20.0, 39.0)
+    v = params.vehicle
+    road_load = v.rolling_coeff * m * v.gravity_mps2 + 0.5 * v.air_density_kgpm3 * v.frontal_area_m2 * v.drag_coeff * v_c**2
+    optimum_kJ = (0.5 * m * (v_c**2 - v0**2) + road_load * (sc.destination_m - coast(params, v_c, sc.speed_min_mps)[1])) \
+        / v.drivetrain_efficiency / 1e3
+    assert float(np.sum(mpc.qp.ep.value)) == pytest.approx(optimum_kJ, rel=5e-3)
+    cruise = plan["v"][6:-10]
+    assert cruise.mean() == pytest.approx(v_c, rel=0.01)
+    assert np.ptp(cruise) / v_c < 0.06  # the time tangents leave the speed free within a few per cent
+    # coasting into the charger over the closed-form coast-down distance; the switch from cruise to
+    # coast falls inside one of the 414 m intervals, hence the tolerance of one and a half intervals
+    fm, dx = plan["fm_N"][:-1], np.diff(plan["x"])
+    last_traction = np.nonzero(fm > 1.0)[0].max()
+    coast_m = dx[last_traction + 1:].sum()
+    assert abs(coast_m - coast(params, v_c, sc.speed_min_mps)[1]) <= 1.5 * dx.max()
+    # heater: cool from T0 for t1, then full power P until the deadline to reach the target
+    b = params.battery
+    C, UA, P = b.heat_capacity_pack_JpK, b.ua_pack_WpK, b.heater_max_power_W * (1 - params.mpc.actuator_reserve)
+    tau, amb, target = C / UA, 270.0, 313.15 + params.mpc.window_margin_K
+    hot = amb + P / UA
+    T = plan["t"][-1]
+    # T(t1) = amb + (T0 - amb) e^{-t1/tau};  target = hot + (T(t1) - hot) e^{-(T - t1)/tau}
+    t1 = [t for t in np.linspace(0, T, 20001)
+          if hot + (amb + 30.0 * math.exp(-t / tau) - hot) * math.exp(-(T - t) / tau) >= target][-1]
+    e_heat_exact = P * (T - t1)
+    e_heat = float(np.sum(plan["ph_W"][:-1] * np.diff(plan["t"])))
+    joule = float(np.sum(b.n_cells * (b.r0_ohm + b.r1_ohm) * plan["i_cell_A"][:-1] ** 2 * np.diff(plan["t"])))
+    assert plan["tb_K"][-1] == pytest.approx(target, abs=0.05)
+    # the plan's Joule heat replaces a little heater energy; the rest is the closed form's
+    assert e_heat == pytest.approx(e_heat_exact - joule, rel=0.03)
+    on = plan["ph_W"][:-1] > 0.5 * P
+    assert on[-5:].all() and not on[:5].any()
+
+
+def test_fast_path_matches_cvxpy_and_an_interior_point_solve(params):
+    """The compiled OSQP path, CVXPY's own OSQP solve and CLARABEL on the same QP."""
+    sc = case_study_1()
+    mpc = MPCStrategy()
+    mpc.reset(params, sc, 1.0)
+    s = sc.initial
+    values, _ = mpc._parameters(s, mpc._grid(s))
+    status, fast, _ = mpc.qp.solve_fast(values, mpc.solver_options)
+    fast_value = mpc.qp.value
+    status_ref, ref, _ = mpc.qp.solve_reference(values, "OSQP", {**mpc.solver_options, "warm_start": False})
+    ref_value = mpc.qp.value
+    status_ip, ip, _ = mpc.qp.solve_reference(values, "CLARABEL", {})
+    assert status == status_ref == status_ip == "optimal"
+    assert fast_value == pytest.approx(ip_value := mpc.qp.value, rel=5e-3)
+    assert ref_value == pytest.approx(ip_value, rel=5e-3)
+    # the applied decisions (first interval) agree
+    for k, scale in (("Fm", 0.05), ("Ph", 0.5), ("Q", 0.1)):
+        assert fast[k][0] == pytest.approx(ip[k][0], abs=scale), k
+    assert fast["Tb"][-1] == pytest.approx(ip["Tb"][-1], abs=0.05)
+
+
+@pytest.fixture(scope="module")
+def case1(params):
+    return {name: simulate(params, case_study_1(), cls()) for name, cls in
+            (("mpc", MPCStrategy), *BASELINES.items())}
+
+
+def test_case_study_1_meets_arrival_window_and_comfort(case1):
+    s = case1["mpc"].summary
+    assert s["reached"] and s["arrival_time_s"] <= s["deadline_s"]
+    assert s["battery_ready"] and 313.15 <= s["final_battery_temp_K"] <= 315.15
+    assert s["cabin_comfort_violation_Ks"] <= 1.0
+    # OSQP may fail to converge only in the last seconds, where the horizon is a few intervals; the
+    # previous plan is applied then, and counted
+    assert s["solver"]["failures"] == s["solver"]["fallbacks"] <= 12
+    speed = case1["mpc"].timeseries.speed_mps
+    assert speed.min() >= 60 * 0.44704 - 0.1 and speed.max() <= 75 * 0.44704 + 0.1
+
+
+def test_mpc_uses_less_energy_than_every_baseline_that_meets_the_requirements(case1):
+    mpc = case1["mpc"].summary["energy_J"]["total"]
+    compared = 0
+    for name in BASELINES:
+        s = case1[name].summary
+        if meets_requirements(s):
+            compared += 1
+            assert mpc < s["energy_J"]["total"], name
+        else:
+            # the one that does not heat on the way needs the charger's energy and time instead
+            assert s["charger_preheat"]["needed"] and s["charger_preheat"]["time_s"] > 60
+    assert compared >= 2
+
+
+def test_unreachable_destination_is_reported_not_crashed(params):
+    sc = case_study_1()
+    sc.initial = initial_state(sc.initial.speed_mps, 0.07, 293.0, 278.0)
+    r = simulate(params, sc, MPCStrategy())
+    s = r.summary
+    assert s["reached"] is False
+    assert s["end_reason"] == "battery empty"
+    assert any("cannot be reached with the energy left" in n for n in s["notes"])
+    assert any("destination not reached" in n for n in s["notes"])
+
+
+def test_mpc_needs_a_destination(params):
+    sc = flat_trip(params)
+    sc.destination_m = None
+    with pytest.raises(ValueError, match="destination and a deadline"):
+        MPCStrategy().reset(params, sc, 1.0)
