@@ -1,0 +1,48 @@
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+import cli
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_help_does_not_import_the_heavy_libraries():
+    code = ("import sys, cli\n"
+            "try:\n    cli.main(['--help'])\nexcept SystemExit:\n    pass\n"
+            "print(sorted(m for m in ('cvxpy', 'CoolProp', 'matplotlib', 'pandas') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, check=True)
+    assert out.stdout.strip().endswith("[]")
+
+
+def test_unknown_preset_is_a_clear_error(capsys):
+    assert cli.main(["drive-cycle", "udds", "--preset", "nope"]) == 2
+    assert "unknown preset 'nope'" in capsys.readouterr().err
+
+
+def test_unknown_strategy_is_a_clear_error(capsys):
+    assert cli.main(["case-study", "1", "--strategy", "greedy"]) == 2
+    assert "--strategy 'greedy' is unknown" in capsys.readouterr().err
+
+
+def test_drive_cycle_command_writes_the_contract(tmp_path, capsys):
+    assert cli.main(["drive-cycle", "us06", "--out", str(tmp_path), "--ambient", "268"]) == 0
+    out = capsys.readouterr().out
+    assert "Wh/km" in out and "Wh/mi" in out and "RMS speed error" in out
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert s["command"] == "drive-cycle us06" and s["battery_window_K"] is None
+    assert s["tracking_rms_speed_error_mps"] < 0.3
+
+
+def test_case_study_single_strategy(tmp_path, capsys):
+    assert cli.main(["case-study", "1", "--strategy", "heat-from-start", "--out", str(tmp_path)]) == 0
+    assert (tmp_path / "timeseries.csv").exists() and (tmp_path / "report.md").exists()
+    assert "heat-from-start" in capsys.readouterr().out
+
+
+def test_bad_ambient_is_refused(capsys):
+    assert cli.main(["drive-cycle", "udds", "--ambient", "50"]) == 2
+    assert "ambient_K = 50.0 is outside [200, 330] K" in capsys.readouterr().err
