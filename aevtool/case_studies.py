@@ -63,7 +63,8 @@ What the paper leaves open, and what is used here (paper-notes item 5):
 
 def case_study_1_headline(results: dict) -> str:
     """The paper's headline numbers beside ours (MPC run), each difference explained."""
-    from .report import run_metrics, table
+    from .report import fmt, run_metrics, table
+    from .runner import meets_requirements
 
     if "mpc" not in results:
         return ""
@@ -98,9 +99,10 @@ def case_study_1_headline(results: dict) -> str:
         ["speed range", "down to the minimum on climbs, about 70 mph on the second downhill",
          f"{f(m['speed_min_mph'])}-{f(m['speed_max_mph'])} mph, mean {f(m['speed_mean_mph'])} mph",
          "The deadline forces a mean of 64.8 mph, so the speed can sit at the minimum only on part of the trip."],
-        ["destination, window, cabin", "all met", f"reached {r.summary['reached']}, battery ready "
-         f"{r.summary['battery_ready']} ({r.summary['final_battery_temp_K']:.2f} K), comfort violation "
-         f"{f(r.summary['cabin_comfort_violation_Ks'])} K s", ""],
+        ["destination, window, cabin", "all met", f"reached: {fmt(r.summary['reached'])}, battery ready: "
+         f"{fmt(r.summary['battery_ready'])} ({r.summary['final_battery_temp_K']:.2f} K), comfort violation "
+         f"{f(r.summary['cabin_comfort_violation_Ks'])} K s", "" if meets_requirements(r.summary) else
+         "see the run's notes"],
     ]
     return "## The paper's headline numbers and ours\n\n" + table(["quantity", "paper", "aevtool (MPC)", "why they differ"], rows)
 

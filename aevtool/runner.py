@@ -138,8 +138,11 @@ def run_comparison(params: Params, scenario: Scenario, names: list[str], out_dir
                    dt: float = 1.0) -> dict[str, SimResult]:
     results = {name: run_one(params, scenario, name, dt) for name in names}
     extra = headline(results) if headline else ""
+    versus = ("## The MPC against the baselines\n\n" + table(COMPARISON_HEADER, comparison_rows(results))
+              + "\n\n" + "\n".join(verdicts(results)))
     for name, r in results.items():
-        write_result(out_dir / name, r, f"{title}: {name}", intro, extra if name == "mpc" else "")
+        write_result(out_dir / name, r, f"{title}: {name}", intro,
+                     versus + "\n\n" + extra if name == "mpc" else "")
     atomic_write_text(out_dir / "comparison.md", comparison_markdown(results, title, intro, extra))
     atomic_write(out_dir / "figures" / "comparison.png",
                  comparison_figure({n: r.timeseries for n, r in results.items()},
