@@ -59,6 +59,27 @@ def _drive_cycle(args) -> int:
     return 0
 
 
+def _tune(args) -> int:
+    from aevtool.params import load_preset
+    from aevtool.tuning import load_spec
+    from aevtool.tuning_report import run_tune
+
+    params = load_preset(args.preset)
+    spec = load_spec(args.spec)
+    out = Path(args.out or "out/tune")
+    g = run_tune(params, spec, out, Path(args.write_preset) if args.write_preset else None,
+                 with_case_study=not args.no_case_study)
+    t = g["tuned_gains"]
+    print(f"K_b: preset {g['preset_gains']['battery_gain_ApK']:g} A/K, tuned "
+          f"{t['battery_gain_ApK'] if t['battery_gain_ApK'] is not None else 'none'} ({t['battery_reason']})")
+    print(f"K_h: preset {g['preset_gains']['cabin_gain_rpmpK']:g} rpm/K, tuned "
+          f"{t['cabin_gain_rpmpK'] if t['cabin_gain_rpmpK'] is not None else 'none'} ({t['cabin_reason']})")
+    if args.write_preset:
+        print(f"tuned preset written to {args.write_preset}")
+    print(f"outputs written to {out}/")
+    return 0 if t["battery_feasible"] and t["cabin_feasible"] else 1
+
+
 def _presets(args) -> int:
     from aevtool.params import available_presets, load_preset
 
@@ -92,6 +113,15 @@ def build_parser() -> argparse.ArgumentParser:
     dc.add_argument("--soc", type=float, default=0.8, help="initial state of charge (default 0.8)")
     dc.add_argument("--out", help="output folder (default: out/drive-cycle-NAME)")
     dc.set_defaults(func=_drive_cycle)
+
+    tu = sub.add_parser("tune", help="linearise the lower-level loops, check stability, tune K_b and K_h")
+    tu.add_argument("--preset", default="paper")
+    tu.add_argument("--spec", help="TOML specification (sections battery, cabin, stability, vehicle); "
+                    "defaults in aevtool/tuning.py")
+    tu.add_argument("--out", help="output folder (default: out/tune)")
+    tu.add_argument("--write-preset", help="write the preset with the tuned gains to this TOML file")
+    tu.add_argument("--no-case-study", action="store_true", help="skip case study 1 with the tuned gains")
+    tu.set_defaults(func=_tune)
 
     pr = sub.add_parser("presets", help="list the parameter presets, or print one")
     pr.add_argument("name", nargs="?")

@@ -9,18 +9,10 @@ from . import controllers
 from .params import Params
 from .plant import Command, PlantState
 from .scenario import Scenario
-from .vehicle import resistive_force_N
 
 CABIN_THERMOSTAT_K = 295.15
 SPEED_TIME_CONSTANT_S = 2.0
 PREHEAT_SAFETY = 1.25
-
-
-def tracking_force_N(params: Params, state: PlantState, target_mps: float, grade: float,
-                     time_constant_s: float) -> float:
-    """Feed-forward of the road load at the target speed plus a first-order speed correction."""
-    v = params.vehicle
-    return resistive_force_N(v, target_mps, grade) + v.mass_kg * (target_mps - state.speed_mps) / time_constant_s
 
 
 class _Heuristic:
@@ -60,7 +52,8 @@ class _Heuristic:
 
     def command(self, state: PlantState) -> Command:
         grade = self.scenario.grade(state.position_m)
-        force = tracking_force_N(self.params, state, self.cruise_mps, grade, SPEED_TIME_CONSTANT_S)
+        force = controllers.speed_tracking_force_N(self.params.vehicle, state.speed_mps, self.cruise_mps, grade,
+                                                    SPEED_TIME_CONSTANT_S)
         return Command(force, self.battery_setpoint_K(state), self.cabin_setpoint_K)
 
     def solver_stats(self):
@@ -137,7 +130,7 @@ class SpeedTraceFollower(_Heuristic):
         trace = self.scenario.speed_trace
         target = trace(state.time_s + self.dt)
         grade = self.scenario.grade(state.position_m)
-        force = tracking_force_N(self.params, state, target, grade, self.dt)
+        force = controllers.speed_tracking_force_N(self.params.vehicle, state.speed_mps, target, grade, self.dt)
         return Command(force, state.battery_temp_K, self.cabin_setpoint_K)
 
 

@@ -9,7 +9,8 @@ controller would run them.
 """
 from __future__ import annotations
 
-from .params import BatteryParams, ControllerParams, HVACParams
+from .params import BatteryParams, ControllerParams, HVACParams, VehicleParams
+from .vehicle import resistive_force_N
 
 
 SATURATION_TOLERANCE = 1e-9  # relative; a command at the limit itself is not a saturation
@@ -26,6 +27,13 @@ def _clamp(value: float, lo: float, hi: float) -> tuple[float, bool]:
 def propulsion_force_N(command_N: float) -> float:
     """Feed-forward: F_propulsion is applied as commanded (motor limits act in the vehicle model)."""
     return command_N
+
+
+def speed_tracking_force_N(v: VehicleParams, speed_mps: float, target_mps: float, grade: float,
+                           time_constant_s: float) -> float:
+    """Speed loop of the heuristic strategies and drive cycles: feed-forward of the road load at the
+    target speed plus a first-order correction, m (v_target - v) / tau."""
+    return resistive_force_N(v, target_mps, grade) + v.mass_kg * (target_mps - speed_mps) / time_constant_s
 
 
 def heater_current_A(c: ControllerParams, b: BatteryParams, setpoint_K: float,

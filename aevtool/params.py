@@ -308,3 +308,15 @@ def load_preset(name_or_path: str = "paper") -> Params:
         )
     text = (resources.files("aevtool") / "presets" / f"{name_or_path}.toml").read_text()
     return from_dict(tomllib.loads(text), preset=name_or_path)
+
+
+def to_toml(params: Params) -> str:
+    """The parameter set as a TOML preset that :func:`load_preset` reads back."""
+    lines = [f"# aevtool parameter preset (derived from '{params.preset}'); SI units"]
+    for name, values in params.as_dict().items():
+        if name == "preset":
+            continue
+        lines.append(f"\n[{name}]")
+        for key, value in values.items():
+            lines.append(f"{key} = {value!r}" if not isinstance(value, str) else f'{key} = "{value}"')
+    return "\n".join(lines) + "\n"

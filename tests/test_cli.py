@@ -46,3 +46,27 @@ def test_case_study_single_strategy(tmp_path, capsys):
 def test_bad_ambient_is_refused(capsys):
     assert cli.main(["drive-cycle", "udds", "--ambient", "50"]) == 2
     assert "ambient_K = 50.0 is outside [200, 330] K" in capsys.readouterr().err
+
+
+def test_tune_command(tmp_path, capsys):
+    spec = tmp_path / "spec.toml"
+    spec.write_text('[battery]\nambient_K = [268.15]\ngains_ApK = [10.0, 300.0, 12]\n'
+                    '[cabin]\nambient_K = [283.15]\ngains_rpmpK = [100.0, 5000.0, 12]\n')
+    preset = tmp_path / "tuned.toml"
+    code = cli.main(["tune", "--spec", str(spec), "--out", str(tmp_path / "t"), "--write-preset", str(preset),
+                     "--no-case-study"])
+    assert code == 0
+    g = json.loads((tmp_path / "t" / "gains.json").read_text())
+    assert g["tuned_gains"]["battery_feasible"] and g["tuned_gains"]["cabin_feasible"]
+    from aevtool.params import load_preset
+
+    assert load_preset(str(preset)).controllers.battery_gain_ApK == pytest.approx(g["tuned_gains"]["battery_gain_ApK"])
+    for fig in ("root_locus", "steps_linear_vs_nonlinear", "offset_settling_vs_gain"):
+        assert (tmp_path / "t" / "figures" / f"{fig}.png").exists()
+
+
+def test_bad_spec_is_refused(tmp_path, capsys):
+    spec = tmp_path / "spec.toml"
+    spec.write_text("[battery]\nwindoww_K = [1, 2]\n")
+    assert cli.main(["tune", "--spec", str(spec), "--out", str(tmp_path)]) == 2
+    assert "unknown key(s) in spec [battery]: windoww_K" in capsys.readouterr().err

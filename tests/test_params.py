@@ -72,3 +72,13 @@ def test_preset_from_file(tmp_path, params):
     p = load_preset(str(path))
     assert p.vehicle.mass_kg == 2000.0 and p.preset == "mine"
     assert tomllib.loads(text)["vehicle"]["mass_kg"] == 1800.0
+
+
+def test_preset_round_trips_through_toml(params, tmp_path):
+    from aevtool.params import to_toml
+
+    path = tmp_path / "copy.toml"
+    path.write_text(to_toml(params.replace(controllers={"battery_gain_ApK": 77.0})))
+    again = load_preset(str(path))
+    assert again.controllers.battery_gain_ApK == 77.0
+    assert again.as_dict()["battery"] == params.as_dict()["battery"]

@@ -1,0 +1,156 @@
+"""The lower-level loops as python-control systems, built from the plant's own model code.
+
+* battery: cell thermal model (eq. 11) with the pack heater, and the BTMS law (P, or PI with
+  back-calculation anti-windup);
+* cabin: cabin air (+ interior) with the heat pump's air loop (surrogate), and the HVAC law;
+* vehicle: longitudinal dynamics (eq. 1) with the speed-tracking law.
+Each plant and each controller is a `control.nlsys`; the loops are `control.interconnect`ions.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import controllers
+from .battery import Battery
+from .cabin import air_entry_temp_K, cabin_derivatives_Kps
+from .hvac import HeatPump
+from .params import Params
+from .vehicle import acceleration_mps2, split_force
+
+
+@dataclass(frozen=True)
+class LawSpec:
+    """A lower-level law: proportional gain, optional integral time (PI) and anti-windup time."""
+
+    gain: float
+    integral_time_s: float | None = None
+    tracking_time_s: float | None = None
+
+    @property
+    def is_pi(self) -> bool:
+        return self.integral_time_s is not None
+
+
+def _law(name: str, error_in: str, measured_in: str, out: str, spec: LawSpec, lo: float, hi: float):
+    """P or PI law u = clamp(K e + K/Ti z), dz/dt = e + (u_sat - u_raw) / (K Tt) (back-calculation)."""
+    import control
+
+    K = spec.gain
+
+    def raw(x, u):
+        e = u[0] - u[1]
+        return K * e + (K / spec.integral_time_s * x[0] if spec.is_pi else 0.0), e
+
+    def out_fn(t, x, u, p):
+        r, _ = raw(x, u)
+        return [min(max(r, lo), hi)]
+
+    if not spec.is_pi:
+        return control.nlsys(None, out_fn, inputs=[error_in, measured_in], outputs=[out], name=name)
+    tt = spec.tracking_time_s or spec.integral_time_s
+
+    def upd(t, x, u, p):
+        r, e = raw(x, u)
+        sat = min(max(r, lo), hi)
+        return [e + (sat - r) / (K * tt)]
+
+    return control.nlsys(upd, out_fn, inputs=[error_in, measured_in], outputs=[out], states=[f"{name}_z"],
+                         name=name)
+
+
+# ---- battery -----------------------------------------------------------------------------------------
+def battery_plant(params: Params):
+    """State: cell temperature; inputs: heater current (pack heater), ambient, propulsion cell current."""
+    import control
+
+    bat = Battery(params.battery)
+
+    def upd(t, x, u, p):
+        joule = bat.joule_heat_cell_W(u[2] * bat.p.r1_ohm, u[2])  # V_c at its steady value I R1
+        return [bat.thermal_derivative_Kps(x[0], u[1], joule, bat.heater_power_W(u[0]))]
+
+    return control.nlsys(upd, lambda t, x, u, p: [x[0]], inputs=["I_h", "T_amb", "I_cell"], outputs=["T_batt"],
+                         states=["T_batt"], name="battery")
+
+
+def battery_loop(params: Params, law: LawSpec | None = None):
+    """Closed BTMS loop; inputs T_BattSet, T_amb, I_cell; outputs T_batt, I_h."""
+    import control
+
+    law = law or LawSpec(params.controllers.battery_gain_ApK)
+    ctrl = _law("btms", "T_BattSet", "T_batt", "I_h", law, 0.0, params.battery.heater_max_current_A)
+    return control.interconnect([battery_plant(params), ctrl], inputs=["T_BattSet", "T_amb", "I_cell"],
+                                outputs=["T_batt", "I_h"], name="battery_loop")
+
+
+# ---- cabin ------------------------------------------------------------------------------------------
+class CabinPlant:
+    """Cabin air (+ interior) heated by the heat pump with its air loop closed at every call."""
+
+    def __init__(self, params: Params):
+        self.params = params
+        self.heat_pump = HeatPump(params.hvac)
+        c = params.cabin
+        self.flow = c.air_flow_kgps * c.air_cp_JpkgK
+        self.has_interior = c.interior_heat_capacity_JpK > 0
+
+    def derivatives(self, cabin_K: float, interior_K: float, rpm: float, ambient_K: float):
+        c = self.params.cabin
+        hv = self.heat_pump.operate(max(rpm, 0.0), ambient_K, air_entry_temp_K(c, cabin_K, ambient_K), self.flow)
+        return cabin_derivatives_Kps(c, cabin_K, interior_K, hv.air_in_K, ambient_K), hv
+
+    def system(self):
+        import control
+
+        states = ["T_cabin", "T_interior"] if self.has_interior else ["T_cabin"]
+
+        def upd(t, x, u, p):
+            ti = x[1] if self.has_interior else x[0]
+            (dc, di), _ = self.derivatives(x[0], ti, u[0], u[1])
+            return [dc, di] if self.has_interior else [dc]
+
+        return control.nlsys(upd, lambda t, x, u, p: [x[0]], inputs=["rpm", "T_amb"], outputs=["T_cabin"],
+                             states=states, name="cabin")
+
+
+def cabin_loop(params: Params, law: LawSpec | None = None):
+    """Closed HVAC loop; inputs T_CabinReq, T_amb; outputs T_cabin, rpm."""
+    import control
+
+    law = law or LawSpec(params.controllers.cabin_gain_rpmpK)
+    ctrl = _law("hvac", "T_CabinReq", "T_cabin", "rpm", law, 0.0, params.hvac.max_rpm)
+    return control.interconnect([CabinPlant(params).system(), ctrl], inputs=["T_CabinReq", "T_amb"],
+                                outputs=["T_cabin", "rpm"], name="cabin_loop")
+
+
+# ---- vehicle ----------------------------------------------------------------------------------------
+def vehicle_loop(params: Params, time_constant_s: float = 2.0):
+    """Speed loop: road-load feed-forward + m (v_ref - v) / tau, motor limits, eq. (1).
+    Inputs v_ref, grade; output v."""
+    import control
+
+    v = params.vehicle
+
+    def plant_upd(t, x, u, p):
+        split = split_force(v, u[0], x[0])
+        return [acceleration_mps2(v, split.motor_N + split.friction_N, x[0], u[1])]
+
+    plant = control.nlsys(plant_upd, lambda t, x, u, p: [x[0]], inputs=["F", "grade"], outputs=["v"],
+                          states=["v"], name="vehicle")
+    ctrl = control.nlsys(None, lambda t, x, u, p: [controllers.speed_tracking_force_N(v, u[1], u[0], u[2],
+                                                                                      time_constant_s)],
+                         inputs=["v_ref", "v", "grade"], outputs=["F"], name="speed")
+    return control.interconnect([plant, ctrl], inputs=["v_ref", "grade"], outputs=["v", "F"], name="vehicle_loop")
+
+
+def equilibrium(sys, x0, u, params=None):
+    """Operating point of a closed loop at fixed inputs (control.find_operating_point)."""
+    import control
+
+    op = control.find_operating_point(sys, np.atleast_1d(np.asarray(x0, float)), u, params=params,
+                                      return_result=True)
+    if not op.result.success:
+        raise ValueError(f"no operating point of {sys.name} found at inputs {list(u)}: {op.result.message}")
+    return np.atleast_1d(np.asarray(op.states, float)), np.atleast_1d(np.asarray(op.inputs, float))

@@ -1,0 +1,296 @@
+"""`aevtool tune`: analyse the preset's gains, tune them to a specification, compare, and write
+gains.json, report.md and figures."""
+from __future__ import annotations
+
+import json
+import math
+import sys
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from .loops import LawSpec
+from .output import _jsonable, atomic_write, atomic_write_text
+from .params import Params, to_toml
+from .report import _saver, table
+from .tuning import (PointResult, analyse_battery, analyse_cabin, analyse_vehicle, tune_loop, violations)
+
+
+def _f(v, d=3):
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return "n/a" if v is None else ("inf" if v > 0 else "-inf")
+    return f"{v:.{d}g}"
+
+
+def point_rows(points: list[PointResult], spec: dict) -> list[list[str]]:
+    rows = []
+    for p in points:
+        v = violations(p, spec)
+        rows.append([_f(p.ambient_K, 5), _f(p.gain), _f(p.equilibrium, 5), _f(p.offset), _f(p.actuator_eq),
+                     _f(p.pole), _f(p.time_constant_s), _f(p.margins["phase_margin_deg"]),
+                     _f(p.sampled_pole_real_min if p.sampled_pole_real_min < 0 else p.sampled_pole_abs),
+                     _f(p.linear_settling_s), _f(p.nonlinear_settling_s), _f(p.time_to_target_s),
+                     _f(p.saturated_s), "meets spec" if not v else "; ".join(v)])
+    return rows
+
+
+POINT_HEADER = ["ambient K", "gain", "steady state K", "P offset K", "actuator at steady state", "pole 1/s",
+                "time constant s", "phase margin deg", "sampled pole z", "settling s (linear)", "settling s (nonlinear)",
+                "time to target s", "saturated s", "requirements"]
+
+
+def zero_error_rows(params: Params, ambients: list[float]) -> list[list[str]]:
+    """At zero heater current the heater's small-signal gain 2 R I vanishes: the loop is open."""
+    import control
+
+    from .loops import battery_plant
+
+    rows = []
+    for a in ambients:
+        lin = control.linearize(battery_plant(params), [a], [0.0, a, 0.0])
+        rows.append([_f(a, 5), f"{lin.B[0, 0]:.3g}", _f(float(lin.A[0, 0])), _f(-1.0 / float(lin.A[0, 0]))])
+    return rows
+
+
+def figures(preset_pts: dict, tuned_pts: dict, sweeps: dict, params: Params, spec: dict,
+            feasible: dict) -> dict[str, Callable]:
+    def steps(plt):
+        fig, axes = plt.subplots(2, 2, figsize=(10, 7))
+        for col, loop in enumerate(("battery", "cabin")):
+            for row, (label, pts) in enumerate((("preset", preset_pts[loop]), ("tuned", tuned_pts[loop]))):
+                ax = axes[row, col]
+                for p in pts:
+                    t = p.extra["t"]
+                    line, = ax.plot(t, p.extra["y_nl"], label=f"{p.ambient_K:.0f} K nonlinear")
+                    ax.plot(t, p.extra["y_lin"], "--", color=line.get_color(), lw=0.8)
+                ax.axhline(pts[0].setpoint, color="k", ls=":", lw=0.8)
+                ax.set_title(f"{loop}, {label} gain {pts[0].gain:.3g} (dashed: linearised)", fontsize=9)
+                ax.set_xlabel("time [s]")
+                ax.set_ylabel("temperature [K]")
+                if loop == "cabin":
+                    ax.set_xlim(0, 300)
+                ax.legend(fontsize=7)
+        return fig
+
+    def sweep(plt):
+        fig, axes = plt.subplots(2, 2, figsize=(10, 6))
+        for col, loop in enumerate(("battery", "cabin")):
+            s = sweeps[loop]
+            g = [r["gain"] for r in s]
+            axes[0, col].semilogx(g, [r["worst_offset"] for r in s], "o-")
+            axes[0, col].set_ylabel("worst P offset [K]")
+            axes[0, col].set_title(f"{loop} loop over the envelope (times: gains passing the static checks)",
+                                   fontsize=9)
+            tt = [r["worst_time_to_target_s"] for r in s]
+            finite = lambda x: x if x is not None and math.isfinite(x) else np.nan  # noqa: E731
+            axes[1, col].semilogx(g, [finite(x) for x in tt], "o-", label="time to target")
+            axes[1, col].semilogx(g, [finite(r["worst_settling_s"]) for r in s], "s-", label="settling (nonlinear)")
+            axes[1, col].set_ylabel("worst time [s]")
+            axes[1, col].set_xlabel("gain")
+            axes[1, col].legend(fontsize=7)
+        return fig
+
+    def locus(plt):
+        import control
+
+        from .loops import CabinPlant, battery_plant
+        from .tuning import _sampled_poles
+
+        fig, axes = plt.subplots(2, 2, figsize=(10, 8))
+        dt = spec["stability"]["sample_time_s"]
+        for col, loop in enumerate(("battery", "cabin")):
+            p = tuned_pts[loop][len(tuned_pts[loop]) // 2]
+            if loop == "battery":
+                lin = control.linearize(battery_plant(params), [p.equilibrium], [p.actuator_eq, p.ambient_K, 0.0])
+            else:
+                cp = CabinPlant(params)
+                n = 2 if cp.has_interior else 1
+                lin = control.linearize(cp.system(), [p.equilibrium] * n, [p.actuator_eq, p.ambient_K])
+            P = control.ss2tf(lin.A, lin.B[:, :1], lin.C, lin.D[:, :1])
+            gains = np.geomspace(p.gain / 100, p.gain * 100, 120)
+            label = ("tuned" if feasible[loop] else "closest") + f" gain {p.gain:.3g}"
+            roots = np.asarray(control.root_locus_map(P, gains).loci)
+            ax = axes[0, col]
+            for k in range(roots.shape[1]):
+                ax.plot(roots[:, k].real, roots[:, k].imag, ".", ms=2)
+            s_pole = np.linalg.eigvals(lin.A - p.gain * lin.B[:, :1] @ lin.C)
+            ax.plot(s_pole.real, s_pole.imag, "rx", ms=10, label=label)
+            ax.axvline(0, color="k", lw=0.5)
+            ax.set_title(f"{loop}: continuous root locus at {p.ambient_K:.0f} K (gain x1/100 .. x100)", fontsize=9)
+            ax.set_xlabel("Re s [1/s]")
+            ax.legend(fontsize=7)
+            ax = axes[1, col]
+            z = np.array([_sampled_poles(P, g, dt)[0] for g in gains])
+            ax.plot(z.real, z.imag, ".", ms=3)
+            zp = _sampled_poles(P, p.gain, dt)
+            ax.plot(zp.real, zp.imag, "rx", ms=10, label=label)
+            th = np.linspace(0, 2 * np.pi, 200)
+            ax.plot(np.cos(th), np.sin(th), "k", lw=0.5)
+            ax.axvline(0, color="k", lw=0.5, ls=":")
+            ax.set_xlim(-1.6, 1.2)
+            ax.set_ylim(-1.1, 1.1)
+            ax.set_aspect("equal")
+            ax.set_title(f"{loop}: sampled every {dt:g} s (z-plane; Re z < 0 rings, |z| > 1 unstable)", fontsize=9)
+            ax.set_xlabel("Re z")
+            ax.legend(fontsize=7)
+        return fig
+
+    return {"steps_linear_vs_nonlinear.png": _saver(steps), "offset_settling_vs_gain.png": _saver(sweep),
+            "root_locus.png": _saver(locus)}
+
+
+def case_study_comparison(params: Params, tuned: Params) -> tuple[str, dict]:
+    from .case_studies import case_study_1
+    from .mpc import MPCStrategy
+    from .report import first_time
+    from .simulate import simulate
+
+    rows, data = [], {}
+    for label, p in (("preset gains", params), ("tuned gains", tuned)):
+        r = simulate(p, case_study_1(), MPCStrategy())
+        s, df = r.summary, r.timeseries
+        t_win = first_time(df, df.battery_temp_K >= s["battery_window_K"][0])
+        rows.append([label, f"{p.controllers.battery_gain_ApK:.3g}", f"{p.controllers.cabin_gain_rpmpK:.4g}",
+                     f"{s['energy_J']['total'] / 3.6e6:.3f}", _f(t_win), f"{s['final_battery_temp_K']:.2f}",
+                     "yes" if s["battery_ready"] else "no", _f(s["cabin_comfort_violation_Ks"]),
+                     str(s["solver"]["failures"])])
+        data[label] = {"energy_J": s["energy_J"], "time_to_window_s": t_win, "battery_ready": s["battery_ready"],
+                       "comfort_violation_Ks": s["cabin_comfort_violation_Ks"]}
+    text = table(["case study 1 (MPC)", "K_b A/K", "K_h rpm/K", "total kWh", "battery in window at s",
+                  "battery on arrival K", "ready", "comfort violation K s", "solver failures"], rows)
+    return text, data
+
+
+def run_tune(params: Params, spec: dict, out: Path, write_preset: Path | None = None, with_case_study: bool = True,
+             stream=None) -> dict:
+    stream = stream or sys.stderr
+    say = lambda m: (stream.write(m + "\n"), stream.flush())  # noqa: E731
+    kb, kh = params.controllers.battery_gain_ApK, params.controllers.cabin_gain_rpmpK
+    say("analysing the preset's gains ...")
+    preset_pts = {"battery": [analyse_battery(params, kb, a, spec) for a in spec["battery"]["ambient_K"]],
+                  "cabin": [analyse_cabin(params, kh, a, spec) for a in spec["cabin"]["ambient_K"]]}
+    say("tuning K_b (battery) ...")
+    tb = tune_loop(params, spec, "battery")
+    say(f"  {tb.reason}")
+    say("tuning K_h (cabin) ...")
+    tc = tune_loop(params, spec, "cabin")
+    say(f"  {tc.reason}")
+    tuned = params.replace(controllers={"battery_gain_ApK": tb.gain or kb, "cabin_gain_rpmpK": tc.gain or kh})
+    # PI with anti-windup (back-calculation, tracking time = T_i / 4), tuned the same way
+    pi = {}
+    for loop in ("battery", "cabin"):
+        ti = spec[loop]["pi_integral_time_s"]
+        say(f"tuning the PI option for the {loop} loop (T_i = {ti:g} s) ...")
+        res = tune_loop(params, spec, loop, law_factory=lambda g, ti=ti: LawSpec(g, ti, ti / 4))
+        say(f"  {res.reason}")
+        pi[loop] = {"gain": res.gain, "integral_time_s": ti, "feasible": res.feasible, "reason": res.reason,
+                    "points": res.points}
+    vehicle = [analyse_vehicle(params, v, spec["vehicle"]["time_constant_s"]) for v in spec["vehicle"]["speeds_mps"]]
+    case_text, case_data = ("", {})
+    if with_case_study:
+        say("case study 1 with the preset and the tuned gains ...")
+        case_text, case_data = case_study_comparison(params, tuned)
+
+    def pts_json(pts):
+        return [{k: v for k, v in p.as_dict().items() if k != "extra"} | {"meets_spec": not violations(p, spec)}
+                for p in pts]
+
+    gains = {
+        "preset": params.preset,
+        "spec": spec,
+        "preset_gains": {"battery_gain_ApK": kb, "cabin_gain_rpmpK": kh,
+                         "battery": pts_json(preset_pts["battery"]), "cabin": pts_json(preset_pts["cabin"])},
+        "tuned_gains": {"battery_gain_ApK": tb.gain, "cabin_gain_rpmpK": tc.gain,
+                        "battery_feasible": tb.feasible, "battery_reason": tb.reason,
+                        "cabin_feasible": tc.feasible, "cabin_reason": tc.reason,
+                        "battery": pts_json(tb.points), "cabin": pts_json(tc.points),
+                        "battery_sweep": tb.sweep, "cabin_sweep": tc.sweep},
+        "pi_anti_windup": {k: {"gain": v["gain"], "integral_time_s": v["integral_time_s"], "feasible": v["feasible"],
+                               "reason": v["reason"], "points": pts_json(v["points"])} for k, v in pi.items()},
+        "vehicle": vehicle,
+        "case_study_1": case_data,
+    }
+    for name, draw in figures(preset_pts, {"battery": tb.points, "cabin": tc.points},
+                              {"battery": tb.sweep, "cabin": tc.sweep}, params, spec,
+                              {"battery": tb.feasible, "cabin": tc.feasible}).items():
+        atomic_write(out / "figures" / name, draw)
+    atomic_write_text(out / "gains.json", json.dumps(_jsonable(gains), indent=2) + "\n")
+    atomic_write_text(out / "report.md", report_md(params, spec, preset_pts, tb, tc, pi, vehicle, case_text))
+    if write_preset is not None:
+        atomic_write_text(Path(write_preset), to_toml(tuned))
+    return gains
+
+
+def report_md(params, spec, preset_pts, tb, tc, pi, vehicle, case_text) -> str:
+    b, c = spec["battery"], spec["cabin"]
+    parts = ["# Lower-level loops: linearisation, stability and gain tuning", "",
+             f"Preset `{params.preset}`. Loops are python-control `nlsys` systems built from the plant's own "
+             "model code (aevtool/loops.py), closed with `control.interconnect`; operating points by "
+             "`control.find_operating_point`, linear models by `control.linearize`, margins by "
+             "`control.stability_margins` on the loop gain (the law times the plant linearised at the operating "
+             "point), step metrics by `control.step_info` (2 % settling) on both the linear and the nonlinear "
+             "responses.", "",
+             "## Specification", "",
+             f"* battery: from {b['start_K']} K with T_BattSet = {b['setpoint_K']} K, reach the window "
+             f"{b['window_K'][0]}-{b['window_K'][1]} K within {b['time_to_window_s']:.0f} s and stay in it at steady "
+             f"state, at ambient {', '.join(f'{a:.2f}' for a in b['ambient_K'])} K;",
+             f"* cabin: from {c['start_K']} K with T_CabinReq = {c['setpoint_K']} K, come within {c['band_K']} K "
+             f"within {c['time_to_band_s']:.0f} s and stay there, at ambient {', '.join(f'{a:.2f}' for a in c['ambient_K'])} K;",
+             f"* both: stable with a phase margin of at least {spec['stability']['min_phase_margin_deg']:.0f} deg; "
+             f"stable and free of ringing when the law runs as in the plant, sampled every "
+             f"{spec['stability']['sample_time_s']:g} s and held (discrete pole 0 <= z <= "
+             f"{spec['stability']['max_sampled_pole']}); no sustained saturation (steady actuator use below "
+             f"{100 * 0.95:.0f} % of its range).", "",
+             "The heat pump's own dynamics (refrigerant charge, heat-exchanger mass) are not modelled: the "
+             "air-only cabin of eq. (3) has a time constant of about 30 s, so in continuous time any gain looks "
+             "fast and stable. The sampled-loop requirement is what limits K_h here.", "",
+             "## The preset's gains", "",
+             f"K_b = {params.controllers.battery_gain_ApK:g} A/K:", "",
+             table(POINT_HEADER, point_rows(preset_pts["battery"], spec)), "",
+             f"K_h = {params.controllers.cabin_gain_rpmpK:g} rpm/K:", "",
+             table(POINT_HEADER, point_rows(preset_pts["cabin"], spec)), "",
+             "The P laws leave a steady offset: at steady state the heater must cover the pack's loss "
+             "h A (T - T_amb), which only a non-zero error can ask for; the colder the ambient, the larger the "
+             "offset. Settling times of the nonlinear loops exceed the linear predictions wherever the actuator "
+             "saturates on the way (the linearisation knows no limits).", "",
+             "### The battery loop at zero error", "",
+             "E_heater = I_h^2 R_h, so the heater's small-signal gain dP/dI = 2 R_h I is zero at zero current: "
+             "linearised there, the BTMS loop is open (B = 0) and the pole is the pack's own cooling pole "
+             "-h A / (m cp):", "",
+             table(["ambient K", "dT'/dI_h at I_h = 0 (K/s per A)", "pole 1/s", "time constant s"],
+                   zero_error_rows(params, b["ambient_K"][:3])), "",
+             "Away from zero error the gain is 2 R_h I_eq: the loop's speed depends on how hard the heater "
+             "already works, which is why the tables above list the pole per operating point.", "",
+             "## Tuned gains", "",
+             f"Grid search (log-spaced) for the smallest gain that meets the specification on the nonlinear loops "
+             f"at every ambient of the envelope.", "",
+             f"* K_b: {'**' + _f(tb.gain, 4) + ' A/K**' if tb.feasible else 'none'} — {tb.reason}",
+             f"* K_h: {'**' + _f(tc.gain, 4) + ' rpm/K**' if tc.feasible else 'none'} — {tc.reason}", "",
+             "A loop with no feasible gain keeps the preset's gain in the tuned preset.", "",
+             "Battery loop, tuned:", "", table(POINT_HEADER, point_rows(tb.points, spec)), "",
+             "Cabin loop, tuned:", "", table(POINT_HEADER, point_rows(tc.points, spec)), "",
+             "![Step responses, linear (dashed) against nonlinear](figures/steps_linear_vs_nonlinear.png)", "",
+             "![Worst-case offset and settling against gain](figures/offset_settling_vs_gain.png)", "",
+             "![Root loci of the linearised loops, continuous and sampled](figures/root_locus.png)", "",
+             "## PI with anti-windup (option)", "",
+             "An integral term with back-calculation anti-windup (tracking time = T_i / 4) removes the P law's "
+             "offset, so a lower proportional gain can meet the band; the same grid search finds the smallest "
+             "gain that meets the specification. The plant's lower-level laws are the paper's P laws; the PI "
+             "results show what the option would change and are not written into a preset.", ""]
+    for loop, v in pi.items():
+        head = (f"{loop}: K = {v['gain']:.4g}, T_i = {v['integral_time_s']:g} s — {v['reason']}" if v["feasible"]
+                else f"{loop}, T_i = {v['integral_time_s']:g} s — {v['reason']}")
+        parts += [head, "", table(POINT_HEADER, point_rows(v["points"], spec)), ""]
+    parts += ["## Vehicle speed loop", "",
+              f"Road-load feed-forward plus m (v_ref - v) / tau with tau = {spec['vehicle']['time_constant_s']} s:", "",
+              table(["speed m/s", "pole 1/s", "time constant s", "DC gain"],
+                    [[_f(v["speed_mps"]), _f(v["pole"]), _f(v["time_constant_s"]), _f(v["dc_gain"], 6)] for v in vehicle]),
+              "", "The drag's linearisation adds rho A Cd v / m to the law's 1/tau, so the loop is faster at speed.", ""]
+    if case_text:
+        parts += ["## Case study 1 under the MPC with the preset and the tuned gains", "", case_text, "",
+                  "The MPC sends set-points through the inverse of the lower-level laws, so with any gain it asks "
+                  "for the heater current and compressor speed it planned; the gains matter only where a law "
+                  "saturates or where the set-point's rounding by the law differs. The energy differences above "
+                  "are therefore small by construction.", ""]
+    return "\n".join(parts)
