@@ -80,6 +80,66 @@ def _tune(args) -> int:
     return 0 if t["battery_feasible"] and t["cabin_feasible"] else 1
 
 
+def _route(args) -> int:
+    from aevtool.route.http import Fetcher, default_cache_dir
+    from aevtool.route.store import list_routes, read_route
+
+    routes_dir = Path(args.routes_dir)
+    say = lambda m: print(m, file=sys.stderr, flush=True)  # noqa: E731
+    if args.route_cmd == "list":
+        rows = list_routes(routes_dir)
+        if not rows:
+            print(f"no routes in {routes_dir}/")
+        for r in rows:
+            print(f"{r['name']:24} {r['length_km']:8.2f} km  {r['source']}{'  (approximation)' if r['approximation'] else ''}")
+        return 0
+    if args.route_cmd == "show":
+        from aevtool.route.report import show_route
+
+        df, meta = read_route(routes_dir, args.name)
+        print(show_route(df, meta, Path(args.out) if args.out else routes_dir / f"{args.name}.png"))
+        return 0
+    fetcher = Fetcher(cache_dir=Path(args.cache_dir) if args.cache_dir else default_cache_dir(),
+                      offline=args.offline, log=say)
+    from aevtool.route.pipeline import fetch_route, import_route, make_provider
+
+    provider = None
+    if args.route_cmd == "fetch" or args.elevation:
+        provider = make_provider(args.elevation or "opentopodata", fetcher, args.elevation_url, args.srtm_dir,
+                                 args.api_key, args.dem)
+    try:
+        if args.route_cmd == "fetch":
+            selectors = [{"relation": r} for r in args.relation or []]
+            if args.network or args.ref:
+                if len(args.network or []) != len(args.ref or []):
+                    raise ValueError("--network and --ref come in pairs (one --ref for each --network)")
+                selectors += [{"network": n, "ref": r} for n, r in zip(args.network, args.ref)]
+            ways = [int(w) for w in args.ways.split(",")] if args.ways else None
+            paths = fetch_route(args.name, routes_dir, provider, fetcher, selectors or None, ways,
+                                _point(args.start, "--start"), _point(args.end, "--end"), args.overpass_url,
+                                args.spacing, args.smooth_m, say)
+        else:
+            paths = import_route(args.name, Path(args.file), routes_dir, provider, args.speed_limit_mph,
+                                 args.exclude, args.spacing, args.smooth_m, args.note or "")
+    finally:
+        if fetcher.misses:
+            say("missing from the cache: " + "; ".join(fetcher.misses))
+    print(f"wrote {paths[0]} and {paths[1]}")
+    return 0
+
+
+def _point(text: str | None, flag: str):
+    if text is None:
+        return None
+    try:
+        lat, lon = (float(v) for v in text.split(","))
+    except ValueError:
+        raise ValueError(f"{flag} {text!r}: give LAT,LON in degrees") from None
+    if not (-90 <= lat <= 90 and -180 <= lon <= 180):
+        raise ValueError(f"{flag} {text!r}: latitude must lie in [-90, 90] and longitude in [-180, 180]")
+    return lat, lon
+
+
 def _presets(args) -> int:
     from aevtool.params import available_presets, load_preset
 
@@ -123,6 +183,40 @@ def build_parser() -> argparse.ArgumentParser:
     tu.add_argument("--no-case-study", action="store_true", help="skip case study 1 with the tuned gains")
     tu.set_defaults(func=_tune)
 
+    ro = sub.add_parser("route", help="fetch, import, list and show road grade profiles")
+    ro.add_argument("--routes-dir", default="routes", help="the route cache (default: routes/)")
+    rsub = ro.add_subparsers(dest="route_cmd", required=True)
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("--elevation", choices=["opentopography", "opentopodata", "srtm-dir"])
+    common.add_argument("--elevation-url", help="the elevation service's URL (a mirror or a local server)")
+    common.add_argument("--srtm-dir", help="folder of .hgt tiles for --elevation srtm-dir")
+    common.add_argument("--api-key", help="OpenTopography API key (default: $OPENTOPOGRAPHY_API_KEY)")
+    common.add_argument("--dem", default="SRTMGL1", help="OpenTopography DEM: SRTMGL1 (30 m) or SRTMGL3 (90 m)")
+    common.add_argument("--cache-dir", help="HTTP cache folder (default: a per-user cache)")
+    common.add_argument("--offline", action="store_true", help="use only cached answers; say what is missing")
+    common.add_argument("--spacing", type=float, default=10.0, help="resampling step in m (default 10)")
+    common.add_argument("--smooth-m", type=float, help="Gaussian smoothing sigma in m (default 5 DEM cells)")
+    rf = rsub.add_parser("fetch", parents=[common], help="OpenStreetMap geometry + SRTM elevation -> grade profile")
+    rf.add_argument("name")
+    rf.add_argument("--network", action="append", help="route relation network, e.g. US:NY (with --ref)")
+    rf.add_argument("--ref", action="append", help="route relation ref, e.g. 73 (with --network)")
+    rf.add_argument("--relation", action="append", type=int, help="route relation id (repeatable)")
+    rf.add_argument("--ways", help="comma-separated way ids")
+    rf.add_argument("--start", help="LAT,LON where the route starts (default: an end of the network)")
+    rf.add_argument("--end", help="LAT,LON where it ends")
+    rf.add_argument("--overpass-url", help="Overpass interpreter URL (a mirror or a local server)")
+    ri = rsub.add_parser("import", parents=[common], help="a GPX or CSV of points (with or without elevations)")
+    ri.add_argument("name")
+    ri.add_argument("file")
+    ri.add_argument("--speed-limit-mph", type=float, default=55.0, help="limit where the file has none (55)")
+    ri.add_argument("--exclude", action="append", help="skip CSV rows whose name contains this text")
+    ri.add_argument("--note", help="mark the route as an approximation, with this note")
+    rsub.add_parser("list", help="routes in the cache")
+    rs = rsub.add_parser("show", help="statistics and an elevation / grade figure")
+    rs.add_argument("name")
+    rs.add_argument("--out", help="figure path (default: routes/NAME.png)")
+    ro.set_defaults(func=_route)
+
     pr = sub.add_parser("presets", help="list the parameter presets, or print one")
     pr.add_argument("name", nargs="?")
     pr.set_defaults(func=_presets)
@@ -140,7 +234,7 @@ def main(argv: list[str] | None = None) -> int:
             return 2
     try:
         return args.func(args)
-    except (ValueError, FileNotFoundError) as exc:
+    except (ValueError, FileNotFoundError, RuntimeError) as exc:
         print(f"aevtool: error: {exc}", file=sys.stderr)
         return 2
 

@@ -1,0 +1,1 @@
+"""Route pipeline: OpenStreetMap geometry (Overpass) + elevation (SRTM) -> a grade profile."""
