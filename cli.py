@@ -12,9 +12,15 @@ def _case_study(args) -> int:
     from aevtool.params import load_preset
     from aevtool.runner import STRATEGY_NAMES, print_table, run_comparison, run_one, write_result
 
-    make, intro, headline = STUDIES[args.number]
     params = load_preset(args.preset)
-    scenario = make()
+    if args.number == "2":
+        from aevtool.case_studies import case_2_intro, case_study_2, case_study_2_headline
+
+        scenario = case_study_2(args.routes_dir, args.paper_window)
+        intro, headline = case_2_intro(scenario), case_study_2_headline
+    else:
+        make, intro, headline = STUDIES[args.number]
+        scenario = make()
     out = Path(args.out or f"out/case-study-{args.number}")
     title = f"Case study {args.number}"
     if args.strategy:
@@ -106,7 +112,7 @@ def _route(args) -> int:
     provider = None
     if args.route_cmd == "fetch" or args.elevation:
         provider = make_provider(args.elevation or "opentopodata", fetcher, args.elevation_url, args.srtm_dir,
-                                 args.api_key, args.dem)
+                                 args.api_key, args.dem, args.min_interval)
     try:
         if args.route_cmd == "fetch":
             selectors = [{"relation": r} for r in args.relation or []]
@@ -159,11 +165,14 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
 
     cs = sub.add_parser("case-study", help="run one of the paper's case studies (MPC and baselines)")
-    cs.add_argument("number", choices=["1"], help="which case study")
+    cs.add_argument("number", choices=["1", "2"], help="which case study")
     cs.add_argument("--strategy", help="run only this strategy (mpc, propulsion-priority, heat-from-start, "
                     "distance-preheat); outputs go straight into --out")
     cs.add_argument("--preset", default="paper", help="parameter preset name or TOML file (default: paper)")
     cs.add_argument("--out", help="output folder (default: out/case-study-N)")
+    cs.add_argument("--routes-dir", help="route cache for case study 2 (default: ./routes or the repository's)")
+    cs.add_argument("--paper-window", action="store_true",
+                    help="case study 2: the stretch that fits in the paper's 600 s instead of the whole road")
     cs.set_defaults(func=_case_study)
 
     dc = sub.add_parser("drive-cycle", help="follow a standard drive cycle and report energy per distance")
@@ -193,6 +202,8 @@ def build_parser() -> argparse.ArgumentParser:
     common.add_argument("--api-key", help="OpenTopography API key (default: $OPENTOPOGRAPHY_API_KEY)")
     common.add_argument("--dem", default="SRTMGL1", help="OpenTopography DEM: SRTMGL1 (30 m) or SRTMGL3 (90 m)")
     common.add_argument("--cache-dir", help="HTTP cache folder (default: a per-user cache)")
+    common.add_argument("--min-interval", type=float, default=1.0,
+                        help="seconds between calls to an elevation service (default 1, as OpenTopoData asks)")
     common.add_argument("--offline", action="store_true", help="use only cached answers; say what is missing")
     common.add_argument("--spacing", type=float, default=10.0, help="resampling step in m (default 10)")
     common.add_argument("--smooth-m", type=float, help="Gaussian smoothing sigma in m (default 5 DEM cells)")

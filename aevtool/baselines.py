@@ -52,7 +52,8 @@ class _Heuristic:
 
     def command(self, state: PlantState) -> Command:
         grade = self.scenario.grade(state.position_m)
-        force = controllers.speed_tracking_force_N(self.params.vehicle, state.speed_mps, self.cruise_mps, grade,
+        target = min(self.cruise_mps, self.scenario.speed_max_at(state.position_m))
+        force = controllers.speed_tracking_force_N(self.params.vehicle, state.speed_mps, target, grade,
                                                     SPEED_TIME_CONSTANT_S)
         return Command(force, self.battery_setpoint_K(state), self.cabin_setpoint_K)
 

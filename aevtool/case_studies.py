@@ -12,6 +12,9 @@ Case study 1 leaves the grade and ambient periods and the speed bounds open (pap
 from __future__ import annotations
 
 import math
+from pathlib import Path
+
+import numpy as np
 
 from .plant import initial_state
 from .profiles import Sinusoid
@@ -103,6 +106,110 @@ def case_study_1_headline(results: dict) -> str:
          f"{fmt(r.summary['battery_ready'])} ({r.summary['final_battery_temp_K']:.2f} K), comfort violation "
          f"{f(r.summary['cabin_comfort_violation_Ks'])} K s", "" if meets_requirements(r.summary) else
          "see the run's notes"],
+    ]
+    return "## The paper's headline numbers and ours\n\n" + table(["quantity", "paper", "aevtool (MPC)", "why they differ"], rows)
+
+
+ROUTE_2 = "high-peaks-byway"
+DEADLINE_SLACK = 1.15          # deadline = time at the speed limits x 1.15
+CASE_2_MIN_SPEED_MPH = 40.0
+
+
+def routes_folder(routes_dir: str | Path | None = None) -> Path:
+    """The route cache: the given folder, else ./routes, else the repository's routes/."""
+    for cand in ([Path(routes_dir)] if routes_dir else []) + [Path("routes"), Path(__file__).resolve().parents[1] / "routes"]:
+        if (cand / f"{ROUTE_2}.csv").exists() or routes_dir:
+            return cand
+    return Path("routes")
+
+
+def case_study_2(routes_dir: str | Path | None = None, paper_window: bool = False) -> Scenario:
+    """The High Peaks Scenic Byway (paper section V-B) on the route cache's `high-peaks-byway`.
+
+    Speed bounds: the route's speed limits above, 40 mph below. Deadline: the time to drive the road at
+    its speed limits, times 1.15 (the whole 44 km road at legal speeds takes about 30 min, not the
+    paper's 600 s). With `paper_window` the trip is the stretch that fits in 600 s on the same terms.
+    Ambient: 258.15 - 1.5 cos(2 pi t / deadline), i.e. 256.65-259.65 K over the trip."""
+    from .profiles import Tabulated
+    from .route.store import read_route
+
+    df, meta = read_route(routes_folder(routes_dir), ROUTE_2)
+    x, limit = df["distance_m"].to_numpy(), df["speed_limit_mps"].to_numpy()
+    legal_time = np.concatenate([[0.0], np.cumsum(np.diff(x) / limit[:-1])])
+    if paper_window:
+        deadline = 600.0
+        destination = float(np.interp(deadline / DEADLINE_SLACK, legal_time, x))
+    else:
+        destination = float(x[-1])
+        deadline = float(legal_time[-1] * DEADLINE_SLACK)
+    return Scenario(
+        name="case-study-2", command="case-study 2" + (" --paper-window" if paper_window else ""),
+        grade=Tabulated(x, df["grade"].to_numpy()), ambient_K=Sinusoid(258.15, 1.5, deadline, -math.pi / 2),
+        initial=initial_state(65 * MPH_TO_MPS, 0.2, 293.0, 278.0), destination_m=destination, deadline_s=deadline,
+        battery_window_K=BATTERY_WINDOW_K, cabin_comfort_K=COMFORT_K, warmup_s=WARMUP_S,
+        speed_min_mps=CASE_2_MIN_SPEED_MPH * MPH_TO_MPS, speed_max_mps=float(limit.max()),
+        speed_limit_mps=Tabulated(x, limit), max_time_s=deadline * 1.5,
+        info={"route": ROUTE_2, "route_source": meta.get("source"), "route_approximation": bool(meta.get("approximation")),
+              "route_note": meta.get("note", ""), "route_statistics": meta.get("statistics"),
+              "deadline_rule": f"time at the speed limits x {DEADLINE_SLACK}", "paper_window": paper_window},
+    )
+
+
+def case_2_intro(sc: Scenario) -> str:
+    st = sc.info["route_statistics"]
+    lines = [
+        "Scenario (paper section V-B): the High Peaks Scenic Byway (NY 73 from US 9 to Lake Placid), ambient "
+        "256.65-259.65 K, start at 65 mph with SoC 0.2, battery 293 K and cabin 278 K; the battery must be within "
+        "313.15-315.15 K on arrival.", "",
+        f"* road: `{sc.info['route']}` ({st['length_m'] / 1e3:.2f} km, {st['elevation_min_m']:.0f}-{st['elevation_max_m']:.0f} m, "
+        f"ascent {st['ascent_m']:.0f} m, grade {100 * st['grade_min']:.1f} % to {100 * st['grade_max']:.1f} %), "
+        f"driven to {sc.destination_m / 1e3:.2f} km;",
+        f"* deadline {sc.deadline_s:.0f} s: the time at the road's speed limits x {DEADLINE_SLACK} "
+        + ("(the paper's 600 s window: the stretch that fits in 600 s on these terms)" if sc.info["paper_window"] else
+           "(the whole road; at legal speeds it takes about 30 min, not the paper's 600 s; `--paper-window` runs the "
+           "600 s stretch)") + ";",
+        f"* speed bounds: the route's speed limits above, {CASE_2_MIN_SPEED_MPH:.0f} mph below; the paper's 65 mph start "
+        "is above NY 73's 55 mph limit, so every strategy first slows down;",
+        "* ambient 258.15 - 1.5 cos(2 pi t / deadline) K; cabin comfort 293.15-297.15 K from 300 s on.",
+    ]
+    if sc.info["route_approximation"]:
+        lines += ["", f"**The road is an approximation.** {sc.info['route_note']}"]
+    return "\n".join(lines)
+
+
+def case_study_2_headline(results: dict) -> str:
+    from .report import fmt, run_metrics, table
+    from .runner import meets_requirements
+
+    if "mpc" not in results:
+        return ""
+    r = results["mpc"]
+    m = run_metrics(r.timeseries, r.summary)
+    st = r.summary["scenario"]["route_statistics"]
+    df = r.timeseries
+    soc30 = float(df.loc[df.time_s <= 30, "soc"].max())
+    rows = [
+        ["instantaneous grades", "-62.85 % and +39.23 %", f"filtered {100 * st['grade_min']:.1f} % to "
+         f"{100 * st['grade_max']:.1f} %; raw differences {100 * st['raw_grade_min']:.1f} % to {100 * st['raw_grade_max']:.1f} %",
+         "The paper's values are SRTM noise differentiated over short steps; no paved road has them. The route "
+         "pipeline smooths the elevation over about ten DEM cells before differentiating (docs/routes.md)."],
+        ["SoC early in the trip", "0.20 -> 0.22 in the first 30 s (downhill)", f"max {soc30:.3f} in the first 30 s",
+         "The approximate road starts at NY 73's junction with US 9 and climbs; the paper's first 0.3 mi downhill "
+         "is not in it (and a 0.02 SoC gain is 1.6 kWh, more than 30 s of regeneration at 80 kW can give)."],
+        ["SoC at the end", "0.13 at 600 s", f"{r.summary['final_soc']:.3f} on arrival "
+         f"({r.summary['duration_s']:.0f} s)", "The whole road takes about 30 min at legal speeds, not 600 s."],
+        ["battery on arrival", "in the window", f"{r.summary['final_battery_temp_K']:.2f} K",
+         "With SoC 0.2 there are about 11 kWh above the 5 % floor. Driving the 44 km takes about 6 kWh and the "
+         "cabin about 1.3 kWh at 257 K; meanwhile the pack, with the paper's per-cell convection at pack scale "
+         "(297 W/K), cools towards ambient and would lose 16 kW held at 313 K. What is left cannot lift it 40 K: no "
+         "strategy here both reaches the charger and has the battery ready. The MPC's window is soft, so it "
+         "keeps the charger reachable and arrives as warm as the energy allows (see its notes); a real pack's "
+         "insulation (far below 297 W/K) would change this."],
+        ["destination, battery, cabin", "all met", f"reached: {fmt(r.summary['reached'])}, battery ready: "
+         f"{fmt(r.summary['battery_ready'])} ({r.summary['final_battery_temp_K']:.2f} K), comfort violation "
+         f"{fmt(r.summary['cabin_comfort_violation_Ks'])} K s", "" if meets_requirements(r.summary) else "see the notes"],
+        ["propulsion / HVAC / heater peaks", "not given", f"{m['propulsion_peak_W']:.3g} / {m['hvac_peak_W']:.3g} / "
+         f"{m['heater_peak_W']:.3g} W", ""],
     ]
     return "## The paper's headline numbers and ours\n\n" + table(["quantity", "paper", "aevtool (MPC)", "why they differ"], rows)
 

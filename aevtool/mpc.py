@@ -41,7 +41,8 @@ OSQP_STATUS = {"solved": "optimal", "solved inaccurate": "optimal_inaccurate",
 KINETIC_SCALE_KJ = 100.0
 TEMP_NOMINAL_K = 300.0
 SOC_SCALE = 1e-3                      # the SoC variable is in per mille
-SOC_SLACK_WEIGHT_PER_PERMILLE = 3e3   # kJ; one per mille of SoC is ~300 kJ at the pack
+SOC_SLACK_WEIGHT_PER_PERMILLE = 1e4   # kJ; one per mille of SoC is ~300 kJ at the pack: reaching the charger comes first
+WINDOW_SHORTFALL_NOTE_K = 0.1       # a planned window shortfall above this is reported in the notes
 SPEED_SLACK_WEIGHT_PER_KJ = 50.0      # a speed bound is held unless it cannot be (e.g. at the start)
 # The time tangents make the speed problem piecewise linear, so among equally good speed profiles
 # one is picked by a small penalty on kinetic-energy changes between nodes (kJ per (100 kJ)^2).
@@ -112,7 +113,7 @@ class MPCProblem:
         self.comfort_hi = P(n + 1)
         self.comfort_weight = P(n + 1, nonneg=True)
         self.window_lo, self.window_hi = P(), P()
-        self.e_min, self.e_max = P(), P()
+        self.e_min, self.e_max = P(n), P(n)              # kinetic-energy bounds at nodes 1..n, kJ
         self.ph_max = P(n, nonneg=True)                  # heater power bound, kW (with reserve)
         self.tb_max, self.soc_min = P(), P()
         self.w = P(2, nonneg=True)                       # w1 (HVAC), w2 (propulsion)
@@ -359,11 +360,13 @@ class MPCStrategy:
         self.failures = self.fallbacks = 0
         self.statuses: Counter = Counter()
         self._warned_unreachable = False
+        self._warned_window = False
         self.plan = None
         s0 = scenario.initial
         mean_speed = (scenario.destination_m - s0.position_m) / scenario.deadline_s
         self.qp = MPCProblem(self.n, 0.5 * params.vehicle.mass_kg * mean_speed**2 * KJ, s0.soc)
-        v_j = np.geomspace(max(scenario.speed_min_mps, 1.0), scenario.speed_max_mps, N_TIME_TANGENTS - 1)
+        top = float(np.max(scenario.speed_max_at(np.linspace(scenario.initial.position_m, scenario.destination_m, 500))))
+        v_j = np.geomspace(max(scenario.speed_min_mps, 1.0), max(top, scenario.speed_min_mps + 1.0), N_TIME_TANGENTS - 1)
         self.time_tangent_E_kJ = 0.5 * params.vehicle.mass_kg * v_j**2 * KJ
         self.plan = self._initial_plan(s0, mean_speed)
         for _ in range(self.iterations_at_start):
@@ -371,7 +374,7 @@ class MPCStrategy:
 
     def _initial_plan(self, s: PlantState, speed_mps: float) -> dict:
         x = np.array([s.position_m, self.scenario.destination_m])
-        v = min(max(speed_mps, self.scenario.speed_min_mps), self.scenario.speed_max_mps)
+        v = min(max(speed_mps, self.scenario.speed_min_mps), self.scenario.speed_max_at(s.position_m))
         return {"x": x, "t": s.time_s + (x - x[0]) / v, "v": np.full(2, v), "q_W": np.zeros(2),
                 "ph_W": np.zeros(2), "tc_K": np.full(2, s.cabin_temp_K), "fm_N": np.zeros(2),
                 "fb_N": np.zeros(2), "i_cell_A": np.zeros(2)}
@@ -474,16 +477,20 @@ class MPCStrategy:
         v["comfort_lo"] = np.where(after, lo + p.mpc.comfort_margin_K, 0.0)
         v["comfort_hi"] = np.full(n + 1, hi - p.mpc.comfort_margin_K)
         w_c = p.mpc.comfort_slack_weight_perKs * KJ
-        # (a floor on the weight keeps every slack at its least value, also at zero-length intervals)
-        v["comfort_weight"] = w_c * np.concatenate([[0.0], np.maximum(dt, 1e-3)])
+        # each node's violation is priced over the time it stands for: the interval that follows it (from
+        # the warm-up's end where that falls inside), so a coarse interval cannot hide a cold cabin; a floor
+        # keeps every slack at its least value, also at zero-length intervals
+        span = np.concatenate([t_nodes[1:] - np.maximum(t_nodes[:-1], sc.warmup_s), [dt[-1]]])
+        v["comfort_weight"] = w_c * np.maximum(span, 1e-3)
+        v["comfort_weight"][0] = 0.0  # the present state is not a decision
         wlo, whi = sc.battery_window_K
         v["window_lo"] = wlo + p.mpc.window_margin_K
         v["window_hi"] = whi - p.mpc.window_margin_K
-        v["e_min"] = 0.5 * veh.mass_kg * sc.speed_min_mps**2 * KJ
-        v["e_max"] = 0.5 * veh.mass_kg * sc.speed_max_mps**2 * KJ
+        v["e_min"] = np.full(n, 0.5 * veh.mass_kg * sc.speed_min_mps**2 * KJ)
+        v["e_max"] = 0.5 * veh.mass_kg * np.asarray(sc.speed_max_at(x[1:]), float) ** 2 * KJ
         v["ph_max"] = bat.heater_max_power_W * KJ * reserve
         v["tb_max"] = bat.temp_max_K
-        v["soc_min"] = bat.soc_min
+        v["soc_min"] = bat.soc_min + p.mpc.soc_margin
         v["w"] = np.array([p.mpc.w_hvac, p.mpc.w_propulsion])
         v["heater_cost"] = p.mpc.w_heater * dt
         v["slack_w"] = np.array([p.mpc.window_slack_weight_perK * KJ, p.mpc.deadline_slack_weight_pers * KJ,
@@ -528,10 +535,16 @@ class MPCStrategy:
                      "fm_N": pad(sol["Fm"] / KJ), "fb_N": pad(sol["Fb"] / KJ), "i_cell_A": pad(i_cell),
                      "slack": {"window_K": float(sol["s_w"]), "deadline_s": float(sol["s_t"]),
                                "soc": float(sol["s_soc"].max()) * SOC_SCALE, "comfort_K": float(sol["s_c"][1:].max())}}
+        if record and float(sol["s_w"]) > WINDOW_SHORTFALL_NOTE_K and not self._warned_window:
+            self._warned_window = True
+            self.notes.append(f"t = {s.time_s:.0f} s: the MPC's plan cannot bring the battery into its window on "
+                              f"arrival (short by {float(sol['s_w']):.2f} K) with the energy and heater available; "
+                              "it keeps the charger reachable first")
         if record and float(sol["s_soc"].max()) > 0.1 and not self._warned_unreachable:
             self._warned_unreachable = True
-            self.notes.append(f"t = {s.time_s:.0f} s: the MPC's plan needs the SoC below soc_min = "
-                              f"{bat.soc_min}: the destination cannot be reached with the energy left")
+            self.notes.append(f"t = {s.time_s:.0f} s: the MPC's plan needs the SoC below soc_min + margin = "
+                              f"{bat.soc_min + self.params.mpc.soc_margin:g}: the destination cannot be reached "
+                              "with the energy left")
         return True
 
     # ---- the control law ------------------------------------------------------------------------

@@ -224,6 +224,7 @@ class MPCParams(_Validated):
     deadline_margin_s: float = _p(0, 600)
     window_margin_K: float = _p(0, 5)
     comfort_margin_K: float = _p(0, 5)
+    soc_margin: float = _p(0, 0.5)
     actuator_reserve: float = _p(0, 0.5)
 
 

@@ -33,7 +33,16 @@ class Scenario:
     speed_max_mps: float = 40.0
     max_time_s: float = 3600.0
     speed_trace: Profile | None = None  # target speed by time (drive cycles)
+    speed_limit_mps: Profile | None = None  # legal limit by position; caps speed_max_mps where lower
     info: dict[str, Any] = field(default_factory=dict)
+
+    def speed_max_at(self, position_m):
+        """Upper speed bound at a position (scalar or array): speed_max_mps, or the limit where lower."""
+        if self.speed_limit_mps is None:
+            return np.minimum(self.speed_max_mps, np.zeros_like(np.asarray(position_m, float)) + self.speed_max_mps)
+        if np.ndim(position_m) == 0:
+            return min(self.speed_max_mps, self.speed_limit_mps(float(position_m)))
+        return np.minimum(self.speed_max_mps, self.speed_limit_mps.array(position_m))
 
     def __post_init__(self) -> None:
         if self.destination_m is not None and self.destination_m <= self.initial.position_m:

@@ -82,6 +82,24 @@ def _key(p: tuple[float, float]) -> tuple[int, int]:
     return (round(p[0] * 1e7), round(p[1] * 1e7))
 
 
+def _largest_component(adj: dict) -> set:
+    seen: set = set()
+    best: set = set()
+    for root in adj:
+        if root in seen:
+            continue
+        comp, stack = {root}, [root]
+        while stack:
+            for nk, _, _ in adj[stack.pop()]:
+                if nk not in comp:
+                    comp.add(nk)
+                    stack.append(nk)
+        seen |= comp
+        if len(comp) > len(best):
+            best = comp
+    return best
+
+
 def assemble(ways: list[dict], start: tuple[float, float] | None = None,
              end: tuple[float, float] | None = None) -> Polyline:
     """One ordered polyline from the start (or an end of the network) to the end."""
@@ -106,8 +124,9 @@ def assemble(ways: list[dict], start: tuple[float, float] | None = None,
         return keys[int(np.argmin((arr[:, 0] - p[0]) ** 2 + ((arr[:, 1] - p[1]) * np.cos(np.radians(p[0]))) ** 2))]
 
     if start is None or end is None:
-        # ends of the network: the two points farthest apart among the dead ends (degree 1)
-        ends = [k for k in keys if len(adj[k]) == 1] or keys
+        # ends of the network: the two dead ends (degree 1) farthest apart in its largest connected piece
+        piece = _largest_component(adj)
+        ends = [k for k in keys if len(adj[k]) == 1 and k in piece] or [k for k in keys if k in piece]
         e = np.array([coords[k] for k in ends])
         i, j = np.unravel_index(np.argmax(((e[:, None, :] - e[None, :, :]) ** 2).sum(-1)), (len(ends), len(ends)))
         s_key, e_key = (nearest(start) if start else ends[i]), (nearest(end) if end else ends[j])

@@ -28,9 +28,9 @@ KNOWN_ROUTES = {
 
 
 def make_provider(kind: str, fetcher: Fetcher, url: str | None = None, srtm_dir: str | None = None,
-                  api_key: str | None = None, dem: str = "SRTMGL1"):
+                  api_key: str | None = None, dem: str = "SRTMGL1", min_interval_s: float = 1.0):
     if kind == "opentopodata":
-        return OpenTopoDataProvider(fetcher, url)
+        return OpenTopoDataProvider(fetcher, url, min_interval_s)
     if kind == "opentopography":
         return OpenTopographyProvider(fetcher, api_key, dem, url)
     if kind == "srtm-dir":

@@ -1,0 +1,37 @@
+"""Case study 2 on the shipped (approximate) High Peaks Scenic Byway."""
+import pytest
+
+from aevtool.case_studies import case_study_2
+from aevtool.mpc import MPCStrategy
+from aevtool.route.store import read_route
+from aevtool.runner import meets_requirements
+from aevtool.simulate import simulate
+
+
+def test_shipped_route_is_labelled_and_intact():
+    from aevtool.case_studies import routes_folder
+
+    df, meta = read_route(routes_folder(), "high-peaks-byway")  # checks the CSV's checksum
+    assert meta["approximation"] and "no elevation source" in meta["note"]
+    assert meta["replace_with"]["command"].startswith("aevtool route fetch high-peaks-byway")
+    assert '["network"="US:NY"]["ref"="73"]' in meta["replace_with"]["overpass_query"]
+    assert meta["statistics"]["length_m"] == pytest.approx(44340, rel=1e-3)
+    assert abs(df.grade).max() < 0.15
+
+
+def test_paper_window_meets_every_requirement(params):
+    sc = case_study_2(paper_window=True)
+    assert sc.deadline_s == 600.0
+    s = simulate(params, sc, MPCStrategy()).summary
+    assert meets_requirements(s), s["notes"]
+    assert s["arrival_time_s"] <= 600.0
+
+
+def test_whole_road_reaches_the_charger_and_says_the_window_is_out_of_reach(params):
+    sc = case_study_2()
+    assert sc.destination_m == pytest.approx(44340, rel=1e-3) and sc.deadline_s > 1800
+    s = simulate(params, sc, MPCStrategy()).summary
+    assert s["reached"] and s["arrival_time_s"] <= s["deadline_s"]
+    assert s["final_soc"] >= params.battery.soc_min
+    assert not s["battery_ready"]
+    assert any("cannot bring the battery into its window" in n for n in s["notes"])
