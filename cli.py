@@ -40,16 +40,13 @@ def _drive_cycle(args) -> int:
     from aevtool.drive_cycle import cycle_scenario, energy_table, load_cycle, tracking_rms_mps
     from aevtool.params import load_preset
     from aevtool.report import table
-    from aevtool.runner import Progress, write_result
-    from aevtool.simulate import simulate
+    from aevtool.runner import run_one, write_result
 
     params = load_preset(args.preset)
     cycle = load_cycle(args.cycle)
     name = Path(args.cycle).stem.lower()
     scenario = cycle_scenario(name, cycle, args.ambient, args.soc)
-    progress = Progress(f"drive-cycle {name}", scenario.max_time_s)
-    result = simulate(params, scenario, SpeedTraceFollower(), progress=progress)
-    progress.done()
+    result = run_one(params, scenario, SpeedTraceFollower(), label=f"drive-cycle {name}")
     rms = tracking_rms_mps(result.timeseries, scenario)
     result.summary["tracking_rms_speed_error_mps"] = rms
     rows = energy_table(result.summary)

@@ -19,6 +19,7 @@ from importlib import resources
 import numpy as np
 
 from .params import BatteryParams
+from .profiles import Tabulated
 
 
 class PowerLimitError(ValueError):
@@ -58,26 +59,11 @@ class Battery:
         self.ocv = load_ocv(p.ocv_table)
         self.n_cells = p.n_cells
         self.tau_s = p.r1_ohm * p.c1_F
-        # Plain-float copy of the table for the hot path.
-        self._soc = self.ocv.soc.tolist()
-        self._ocv = self.ocv.ocv_V.tolist()
+        self._ocv_table = Tabulated(self.ocv.soc, self.ocv.ocv_V)
 
     def ocv_V(self, soc: float) -> float:
-        """Cell OCV, linear interpolation of the measured table (clamped at its ends)."""
-        s, v = self._soc, self._ocv
-        if soc <= s[0]:
-            return v[0]
-        if soc >= s[-1]:
-            return v[-1]
-        lo, hi = 0, len(s) - 1
-        while hi - lo > 1:
-            mid = (lo + hi) // 2
-            if s[mid] <= soc:
-                lo = mid
-            else:
-                hi = mid
-        w = (soc - s[lo]) / (s[hi] - s[lo])
-        return v[lo] + w * (v[hi] - v[lo])
+        """Cell OCV, linear interpolation of the measured table (held at its ends)."""
+        return self._ocv_table(soc)
 
     def max_cell_power_W(self, soc: float, vc_V: float) -> float:
         """Largest power a cell can deliver (the vertex of P = (E - I R0) I, E = OCV - V_c)."""

@@ -52,11 +52,12 @@ class Progress:
             self.stream.flush()
 
 
-def run_one(params: Params, scenario: Scenario, strategy_name: str, dt: float = 1.0,
-            label: str | None = None) -> SimResult:
-    strategy = make_strategy(strategy_name)
+def run_one(params: Params, scenario: Scenario, strategy, dt: float = 1.0, label: str | None = None) -> SimResult:
+    """Simulate one strategy (a name from STRATEGY_NAMES, or a strategy object) with progress."""
+    if isinstance(strategy, str):
+        strategy = make_strategy(strategy)
     total = scenario.deadline_s or scenario.max_time_s
-    progress = Progress(label or f"{scenario.command} {strategy_name}", total)
+    progress = Progress(label or f"{scenario.command} {strategy.name}", total)
     result = simulate(params, scenario, strategy, dt=dt, progress=progress)
     progress.done()
     result.summary["strategy_description"] = getattr(strategy, "description", "")
