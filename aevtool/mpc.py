@@ -334,8 +334,8 @@ class MPCStrategy:
         import osqp
 
         polish = "polish" if int(osqp.__version__.split(".")[0]) < 1 else "polishing"
-        self.solver_options = {"eps_abs": 1e-3, "eps_rel": 1e-3, "max_iter": 4000, "adaptive_rho_interval": 25,
-                               polish: False,
+        self.solver_options = {"eps_abs": 1e-3, "eps_rel": 1e-3, "max_iter": 4000, "rho": 0.01,
+                               "adaptive_rho_interval": 25, polish: False,
                                **(solver_options or {})}
         self.notes: list[str] = []
 

@@ -207,7 +207,9 @@ class OpenTopoDataProvider:
     def elevations(self, lat, lon):
         lat, lon = np.asarray(lat, float), np.asarray(lon, float)
         out = []
+        calls = math.ceil(len(lat) / self.batch)
         for i in range(0, len(lat), self.batch):
+            self.fetcher.log(f"  elevation: call {i // self.batch + 1} of {calls}")
             locs = "|".join(f"{a:.6f},{b:.6f}" for a, b in zip(lat[i:i + self.batch], lon[i:i + self.batch]))
             text = self.fetcher.get(self.url, params={"locations": locs}, validate=self._validate,
                                     describe=f"OpenTopoData points {i}-{min(i + self.batch, len(lat)) - 1}")
