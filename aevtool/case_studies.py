@@ -199,8 +199,10 @@ def case_study_2_headline(results: dict) -> str:
         ["SoC at the end", "0.13 at 600 s", f"{r.summary['final_soc']:.3f} on arrival "
          f"({r.summary['duration_s']:.0f} s)", "The whole road takes about 30 min at legal speeds, not 600 s."],
         ["battery on arrival", "in the window", f"{r.summary['final_battery_temp_K']:.2f} K",
-         "With SoC 0.2 there are about 11 kWh above the 5 % floor. Driving the 44 km takes about 6 kWh and the "
-         "cabin about 1.3 kWh at 257 K; meanwhile the pack, with the paper's per-cell convection at pack scale "
+         f"With SoC 0.2 there are about 11 kWh above the 5 % floor. Driving the road took "
+         f"{r.summary['energy_J']['propulsion'] / 3.6e6:.1f} kWh and the cabin "
+         f"{r.summary['energy_J']['hvac'] / 3.6e6:.1f} kWh at 257 K; meanwhile the pack, with the paper's per-cell "
+         "convection at pack scale "
          "(297 W/K), cools towards ambient and would lose 16 kW held at 313 K. What is left cannot lift it 40 K: no "
          "strategy here both reaches the charger and has the battery ready. The MPC's window is soft, so it "
          "keeps the charger reachable and arrives as warm as the energy allows (see its notes); a real pack's "
