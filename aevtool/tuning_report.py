@@ -40,6 +40,45 @@ POINT_HEADER = ["ambient K", "gain", "steady state K", "P offset K", "actuator a
                 "time to target s", "saturated s", "requirements"]
 
 
+ENVELOPE_SETPOINTS = {"battery": [298.15, 303.15, 308.15, 313.15, 315.15], "cabin": [291.15, 293.15, 295.15, 297.15]}
+
+
+def envelope(params: Params, spec: dict) -> dict[str, list[dict]]:
+    """Operating points over the envelope with the preset's gains: every ambient of the spec's loops
+    (and 243-293 K for the battery) and set-points across their range; equilibrium, linearisation,
+    poles, margins, P offset (no simulation)."""
+    out = {}
+    for loop, analyse, gain in (("battery", analyse_battery, params.controllers.battery_gain_ApK),
+                                ("cabin", analyse_cabin, params.controllers.cabin_gain_rpmpK)):
+        rows = []
+        for amb in sorted(set(spec[loop]["ambient_K"]) | {243.15, 293.15}):
+            for sp in ENVELOPE_SETPOINTS[loop]:
+                local = {**spec, loop: {**spec[loop], "setpoint_K": sp}}
+                try:
+                    r = analyse(params, gain, amb, local, simulate=False)
+                except ValueError as exc:  # e.g. no equilibrium the loop can hold
+                    rows.append({"ambient_K": amb, "setpoint_K": sp, "error": str(exc)})
+                    continue
+                rows.append({"ambient_K": amb, "setpoint_K": sp, "steady_state_K": r.equilibrium, "offset_K": r.offset,
+                             "actuator": r.actuator_eq, "pole_1ps": r.pole, "time_constant_s": r.time_constant_s,
+                             "margins": r.margins, "sampled_pole": r.sampled_pole_real_min if r.sampled_pole_real_min < 0
+                             else r.sampled_pole_abs, "saturated": r.actuator_eq >= r.actuator_max * (1 - 1e-9)})
+        out[loop] = rows
+    return out
+
+
+def envelope_rows(rows: list[dict]) -> list[list[str]]:
+    out = []
+    for r in rows:
+        if "error" in r:
+            out.append([_f(r["ambient_K"], 5), _f(r["setpoint_K"], 5), "no operating point", "", "", "", "", "", ""])
+            continue
+        out.append([_f(r["ambient_K"], 5), _f(r["setpoint_K"], 5), _f(r["steady_state_K"], 5), _f(r["offset_K"]),
+                    _f(r["actuator"]) + (" (at limit)" if r["saturated"] else ""), _f(r["pole_1ps"]),
+                    _f(r["time_constant_s"]), _f(r["margins"]["phase_margin_deg"]), _f(r["sampled_pole"])])
+    return out
+
+
 def zero_error_rows(params: Params, ambients: list[float]) -> list[list[str]]:
     """At zero heater current the heater's small-signal gain 2 R I vanishes: the loop is open."""
     import control
@@ -187,6 +226,8 @@ def run_tune(params: Params, spec: dict, out: Path, write_preset: Path | None = 
         pi[loop] = {"gain": res.gain, "integral_time_s": ti, "feasible": res.feasible, "reason": res.reason,
                     "points": res.points}
     vehicle = [analyse_vehicle(params, v, spec["vehicle"]["time_constant_s"]) for v in spec["vehicle"]["speeds_mps"]]
+    say("operating points over the envelope ...")
+    env = envelope(params, spec)
     case_text, case_data = ("", {})
     if with_case_study:
         say("case study 1 with the preset and the tuned gains ...")
@@ -209,6 +250,7 @@ def run_tune(params: Params, spec: dict, out: Path, write_preset: Path | None = 
         "pi_anti_windup": {k: {"gain": v["gain"], "integral_time_s": v["integral_time_s"], "feasible": v["feasible"],
                                "reason": v["reason"], "points": pts_json(v["points"])} for k, v in pi.items()},
         "vehicle": vehicle,
+        "envelope_preset_gains": env,
         "case_study_1": case_data,
     }
     for name, draw in figures(preset_pts, {"battery": tb.points, "cabin": tc.points},
@@ -216,13 +258,13 @@ def run_tune(params: Params, spec: dict, out: Path, write_preset: Path | None = 
                               {"battery": tb.feasible, "cabin": tc.feasible}).items():
         atomic_write(out / "figures" / name, draw)
     atomic_write_text(out / "gains.json", json.dumps(_jsonable(gains), indent=2) + "\n")
-    atomic_write_text(out / "report.md", report_md(params, spec, preset_pts, tb, tc, pi, vehicle, case_text))
+    atomic_write_text(out / "report.md", report_md(params, spec, preset_pts, tb, tc, pi, vehicle, case_text, env))
     if write_preset is not None:
         atomic_write_text(Path(write_preset), to_toml(tuned))
     return gains
 
 
-def report_md(params, spec, preset_pts, tb, tc, pi, vehicle, case_text) -> str:
+def report_md(params, spec, preset_pts, tb, tc, pi, vehicle, case_text, env) -> str:
     b, c = spec["battery"], spec["cabin"]
     parts = ["# Lower-level loops: linearisation, stability and gain tuning", "",
              f"Preset `{params.preset}`. Loops are python-control `nlsys` systems built from the plant's own "
@@ -254,6 +296,14 @@ def report_md(params, spec, preset_pts, tb, tc, pi, vehicle, case_text) -> str:
              "h A (T - T_amb), which only a non-zero error can ask for; the colder the ambient, the larger the "
              "offset. Settling times of the nonlinear loops exceed the linear predictions wherever the actuator "
              "saturates on the way (the linearisation knows no limits).", "",
+             "### Operating points over the envelope (preset gains, linearised)", "",
+             "Equilibria by `control.find_operating_point` at every ambient and set-point, then `control.linearize`:", "",
+             "Battery loop:", "",
+             table(["ambient K", "T_BattSet K", "steady state K", "P offset K", "heater A", "pole 1/s", "time constant s",
+                    "phase margin deg", "sampled pole z"], envelope_rows(env["battery"])), "",
+             "Cabin loop:", "",
+             table(["ambient K", "T_CabinReq K", "steady state K", "P offset K", "rpm", "pole 1/s", "time constant s",
+                    "phase margin deg", "sampled pole z"], envelope_rows(env["cabin"])), "",
              "### The battery loop at zero error", "",
              "E_heater = I_h^2 R_h, so the heater's small-signal gain dP/dI = 2 R_h I is zero at zero current: "
              "linearised there, the BTMS loop is open (B = 0) and the pole is the pack's own cooling pole "

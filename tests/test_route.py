@@ -361,3 +361,27 @@ def test_bad_cli_points(capsys):
     assert cli.main(["route", "fetch", "x", "--ways", "1", "--start", "91,0", "--elevation", "opentopodata",
                      "--offline"]) == 2
     assert "latitude must lie in [-90, 90]" in capsys.readouterr().err
+
+
+def test_gpx_import_with_and_without_elevations(tmp_path, capsys):
+    pts = [(44.10 + 0.002 * i, -71.60 + 0.001 * i) for i in range(30)]
+    trk = "".join(f'<trkpt lat="{a}" lon="{b}"><ele>{500 + 3 * i}</ele></trkpt>' for i, (a, b) in enumerate(pts))
+    gpx = tmp_path / "t.gpx"
+    gpx.write_text('<?xml version="1.0"?><gpx version="1.1" xmlns="http://www.topografix.com/GPX/1/1">'
+                   f"<trk><trkseg>{trk}</trkseg></trk></gpx>")
+    routes = tmp_path / "routes"
+    assert cli.main(["route", "--routes-dir", str(routes), "import", "own", str(gpx), "--smooth-m", "0"]) == 0
+    df = json.loads((routes / "own.json").read_text())
+    assert df["statistics"]["ascent_m"] == pytest.approx(87.0, abs=0.5)  # 29 steps of 3 m
+    # the same track without elevations, sampled from the SRTM tile instead
+    bare = tmp_path / "bare.gpx"
+    bare.write_text(gpx.read_text().replace("<ele>", "<!--").replace("</ele>", "-->"))
+    assert cli.main(["route", "--routes-dir", str(routes), "import", "dem", str(bare), "--elevation", "srtm-dir",
+                     "--srtm-dir", str(DATA / "srtm")]) == 0
+    meta = json.loads((routes / "dem.json").read_text())
+    assert meta["processing"]["provider"] == "srtm-dir" and meta["processing"]["cell_m"] == 90.0
+    assert 100 < meta["statistics"]["elevation_min_m"] < meta["statistics"]["elevation_max_m"] < 1908
+    # without elevations and without a provider: a clear error, nothing written
+    assert cli.main(["route", "--routes-dir", str(routes), "import", "nothing", str(bare)]) == 2
+    assert "fewer than two elevations" in capsys.readouterr().err
+    assert not (routes / "nothing.csv").exists()
