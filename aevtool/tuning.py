@@ -140,7 +140,6 @@ class _LoopCase:
 
 
 def _battery_case(params: Params, ambient_K: float, spec: dict, law: LawSpec) -> _LoopCase:
-    from .battery import Battery
 
     b, bp = spec["battery"], params.battery
     need_W = max(bp.ua_pack_WpK * (b["setpoint_K"] - ambient_K), 0.0)

@@ -14,7 +14,8 @@ from .loops import LawSpec
 from .output import _jsonable, atomic_write, atomic_write_text
 from .params import Params, to_toml
 from .report import _saver, table
-from .tuning import (PointResult, analyse_battery, analyse_cabin, analyse_vehicle, tune_loop, violations)
+from .tuning import (SAT_HEADROOM, PointResult, analyse_battery, analyse_cabin, analyse_vehicle, tune_loop,
+                     violations)
 
 
 def _f(v, d=3):
@@ -283,7 +284,7 @@ def report_md(params, spec, preset_pts, tb, tc, pi, vehicle, case_text, env) -> 
              f"stable and free of ringing when the law runs as in the plant, sampled every "
              f"{spec['stability']['sample_time_s']:g} s and held (discrete pole 0 <= z <= "
              f"{spec['stability']['max_sampled_pole']}); no sustained saturation (steady actuator use below "
-             f"{100 * 0.95:.0f} % of its range).", "",
+             f"{100 * SAT_HEADROOM:.0f} % of its range).", "",
              "The heat pump's own dynamics (refrigerant charge, heat-exchanger mass) are not modelled: the "
              "air-only cabin of eq. (3) has a time constant of about 30 s, so in continuous time any gain looks "
              "fast and stable. The sampled-loop requirement is what limits K_h here.", "",
@@ -313,8 +314,8 @@ def report_md(params, spec, preset_pts, tb, tc, pi, vehicle, case_text, env) -> 
              "Away from zero error the gain is 2 R_h I_eq: the loop's speed depends on how hard the heater "
              "already works, which is why the tables above list the pole per operating point.", "",
              "## Tuned gains", "",
-             f"Grid search (log-spaced) for the smallest gain that meets the specification on the nonlinear loops "
-             f"at every ambient of the envelope.", "",
+             "Grid search (log-spaced) for the smallest gain that meets the specification on the nonlinear loops "
+             "at every ambient of the envelope.", "",
              f"* K_b: {'**' + _f(tb.gain, 4) + ' A/K**' if tb.feasible else 'none'} — {tb.reason}",
              f"* K_h: {'**' + _f(tc.gain, 4) + ' rpm/K**' if tc.feasible else 'none'} — {tc.reason}", "",
              "A loop with no feasible gain keeps the preset's gain in the tuned preset.", "",

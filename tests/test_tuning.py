@@ -2,7 +2,6 @@
 textbook margins, and the tuner against its own specification on the plant."""
 import math
 
-import numpy as np
 import pytest
 
 from aevtool import controllers

@@ -3,7 +3,6 @@
 importing GPX or CSV point files."""
 from __future__ import annotations
 
-import csv
 import hashlib
 import io
 import json
