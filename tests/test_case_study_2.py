@@ -35,3 +35,18 @@ def test_whole_road_reaches_the_charger_and_says_the_window_is_out_of_reach(para
     assert s["final_soc"] >= params.battery.soc_min
     assert not s["battery_ready"]
     assert any("cannot bring the battery into its window" in n for n in s["notes"])
+
+
+def test_shipped_route_is_the_pipelines_own_product(tmp_path):
+    """Re-importing the cited waypoints reproduces routes/high-peaks-byway.csv byte for byte."""
+    import json
+
+    from aevtool.case_studies import routes_folder
+    from aevtool.route.pipeline import import_route
+
+    folder = routes_folder()
+    meta = json.loads((folder / "high-peaks-byway.json").read_text())
+    csv_path, _ = import_route("high-peaks-byway", folder / "sources" / "ny73_waypoints.csv", tmp_path,
+                               exclude=meta["excluded_rows"], sigma_m=meta["processing"]["smoothing"]["sigma_m"],
+                               note=meta["note"])
+    assert csv_path.read_text() == (folder / "high-peaks-byway.csv").read_text()
