@@ -53,7 +53,7 @@ def main() -> None:
     line = assemble(parse_ways(over))
     t_geom = time.perf_counter() - t
     t = time.perf_counter()
-    build_profile(line.lat, line.lon, lambda a, b: (300 + 100 * np.sin(a * 50), {"cell_m": 30.0}),
+    build_profile(line.lat, line.lon, lambda a, b, s: (300 + 100 * np.sin(a * 50), {"cell_m": 30.0}),
                   lambda seg, keep: np.ones(len(seg)), 10.0)
     t_prof = time.perf_counter() - t
     print(f"route: {s[-1] / 1e3:.1f} km, {len(s)} resampled points, {len(ways)} ways")

@@ -232,7 +232,8 @@ def test_hgt_voids_are_counted_and_filled(tmp_path):
     (tmp_path / "N10E020.hgt").write_bytes(raw.tobytes())
     prov = SrtmDirProvider(tmp_path)
     lat = 10.5 + np.linspace(-0.01, 0.01, 41)
-    pts = build_profile(lat, np.full(41, 20.5), prov.elevations, lambda seg, keep: np.ones(len(seg)), spacing_m=10.0)
+    pts = build_profile(lat, np.full(41, 20.5), lambda la, lo, s: prov.elevations(la, lo),
+                        lambda seg, keep: np.ones(len(seg)), spacing_m=10.0)
     assert pts.info["tile_voids"] == 1 and pts.info["filled_points"] >= 1
     assert np.allclose(pts.elevation_m, 500.0)
     (tmp_path / "N11E020.hgt").write_bytes(b"\0" * 100)
@@ -284,8 +285,7 @@ def test_grade_on_analytic_terrain():
 
     s_pts = cumulative_m(lat, np.full(len(lat), -73.7))
 
-    def terrain(rl, rn):
-        s = np.interp(rl, lat, s_pts)
+    def terrain(rl, rn, s):
         return 400 + A * np.sin(2 * np.pi * s / L), {"provider": "analytic", "cell_m": 30.0}
 
     p = build_profile(lat, np.full(len(lat), -73.7), terrain, lambda seg, keep: np.ones(len(seg)), 10.0, sigma)

@@ -70,7 +70,8 @@ def fetch_route(name: str, routes_dir: Path, provider, fetcher: Fetcher, selecto
             sources.append(src)
         return out
 
-    prof = build_profile(line.lat, line.lon, provider.elevations, speeds, spacing_m, sigma_m)
+    prof = build_profile(line.lat, line.lon, lambda la, lo, s: provider.elevations(la, lo), speeds, spacing_m,
+                         sigma_m)
     n_tagged = sum(s == "maxspeed" for s in sources)
     meta = {
         "source": "openstreetmap+" + provider.name, "approximation": False, "description": known.get("description", ""),
@@ -105,18 +106,15 @@ def import_route(name: str, file: Path, routes_dir: Path, provider=None, speed_l
         d_pts = distance if distance is not None else cumulative_m(lat, lon)
         known = np.isfinite(own)
 
-        # elevations at resampled points: interpolate the points' own values along the distance
-        from .profile import resample
-
-        s, *_ = resample(lat, lon, spacing_m, distance)
-        values = np.interp(s, d_pts[known], own[known])
         gaps = [(float(a), float(b)) for a, b in zip(d_pts[known][:-1], d_pts[known][1:]) if b - a > 5000.0]
 
-        def elevation_fn(rl, rn, _v=values):
-            return _v, {"provider": "points' own elevations", "cell_m": 30.0, "known_points": int(known.sum()),
-                        "unknown_points": int((~known).sum()), "stretches_without_elevation_m": gaps}
+        def elevation_fn(rl, rn, s):  # the points' own values, interpolated along the distance
+            return np.interp(s, d_pts[known], own[known]), {
+                "provider": "points' own elevations", "cell_m": 30.0, "known_points": int(known.sum()),
+                "unknown_points": int((~known).sum()), "stretches_without_elevation_m": gaps}
     else:
-        elevation_fn = provider.elevations
+        def elevation_fn(rl, rn, s):
+            return provider.elevations(rl, rn)
     limit = pts["speed_limit_mps"].to_numpy(float) if "speed_limit_mps" in pts.columns else None
 
     def speeds(seg, keep):

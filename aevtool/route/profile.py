@@ -86,12 +86,13 @@ def statistics(p: Profile) -> dict:
 
 def build_profile(lat, lon, elevation_fn, speed_fn, spacing_m: float = DEFAULT_SPACING_M,
                   sigma_m: float | None = None, cell_m: float | None = None, distance_m=None) -> Profile:
-    """Resample, sample the elevation (elevation_fn(lat, lon) -> (metres, info)), smooth, differentiate.
+    """Resample, sample the elevation (elevation_fn(lat, lon, distance_m) -> (metres, info)), smooth,
+    differentiate.
     speed_fn(segment indices of the kept points) -> m/s per resampled point."""
     from .elevation import fill_missing
 
     s, rl, rn, seg, keep = resample(lat, lon, spacing_m, distance_m)
-    raw, info = elevation_fn(rl, rn)
+    raw, info = elevation_fn(rl, rn, s)
     raw, filled = fill_missing(raw)
     cell = cell_m or info.get("cell_m") or 30.0
     sigma = SIGMA_CELLS * cell if sigma_m is None else sigma_m
