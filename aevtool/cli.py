@@ -12,7 +12,7 @@ from .version import __version__
 
 
 def _case_study(args) -> int:
-    from aevtool.control.registry import STRATEGIES
+    from aevtool.control.registry import CONTROLLERS, STRATEGIES
     from aevtool.params import load_preset
     from aevtool.studies.case_studies import study
     from aevtool.studies.runner import print_table, run_comparison, run_one
@@ -27,7 +27,8 @@ def _case_study(args) -> int:
         result.write(out, f"{title}: {args.strategy}", intro, extra)
         results = {args.strategy: result}
     else:
-        results = run_comparison(params, scenario, list(STRATEGIES), out, title, intro, headline)
+        names = list(CONTROLLERS if args.no_optimal else STRATEGIES)
+        results = run_comparison(params, scenario, names, out, title, intro, headline)
     print_table(results)
     print(f"outputs written to {out}/")
     return 0
@@ -271,10 +272,12 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"aevtool {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
 
-    cs = sub.add_parser("case-study", help="run one of the paper's case studies (MPC and baselines)")
+    cs = sub.add_parser("case-study", help="run one of the paper's case studies (MPC, baselines and the optimum)")
     cs.add_argument("number", choices=["1", "2"], help="which case study")
     cs.add_argument("--strategy", help="run only this strategy (mpc, propulsion-priority, heat-from-start, "
-                    "distance-preheat); outputs go straight into --out")
+                    "distance-preheat, optimal); outputs go straight into --out")
+    cs.add_argument("--no-optimal", action="store_true",
+                    help="leave out the full-horizon optimum (the reference row and the gap column)")
     cs.add_argument("--preset", default="paper", help="parameter preset name or TOML file (default: paper)")
     cs.add_argument("--out", help="output folder (default: out/case-study-N)")
     cs.add_argument("--routes-dir", help="route cache for case study 2 (default: ./routes or the repository's)")

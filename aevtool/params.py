@@ -204,6 +204,9 @@ class AuxiliaryParams(_Validated):
     power_W: float = _p(0, 1e5)
 
 
+MPC_OBJECTIVES = ("chemical", "terminal")
+
+
 @dataclass
 class MPCParams(_Validated):
     """Weights and sizes of the system-level MPC (section IV); see docs/mpc.md."""
@@ -224,6 +227,11 @@ class MPCParams(_Validated):
     soc_margin: float = _p(0, 0.5)
     actuator_reserve: float = _p(0, 0.5)
     time_value_kW: float = _p(0, 1e4)
+    objective: str
+
+    def _check(self) -> None:
+        if self.objective not in MPC_OBJECTIVES:
+            raise ParameterError(f"mpc.objective = {self.objective!r}; choose one of {', '.join(MPC_OBJECTIVES)}")
 
 
 @dataclass

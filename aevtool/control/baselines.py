@@ -18,7 +18,7 @@ PREHEAT_SAFETY = 1.25
 
 
 class Heuristic(StrategyBase):
-    """Cruise at the constant speed that meets the deadline; cabin thermostat; battery rule."""
+    """Cruise at the speed that meets the deadline; cabin thermostat; battery rule."""
 
     name = "heuristic"
     description = ""
@@ -74,9 +74,26 @@ class Heuristic(StrategyBase):
         rpm = self.heat_pump.rpm_for_heat(need_W, amb, air_entry_temp_K(p.cabin, t_set, amb), air_stream_WpK(p.cabin))
         return lower_level.cabin_setpoint_for_rpm_K(p.controllers, t_set, min(rpm, p.hvac.max_rpm))
 
+    def cruise_speed_mps(self, state: PlantState) -> float:
+        """The cruise speed in m/s that still meets the deadline from `state` (remaining distance over
+        remaining time, within the speed bounds), so time lost to legal limits, climbs or the comfort
+        limit on force changes is made up; the start's speed without a deadline.
+
+        Parameters
+        ----------
+        state : PlantState
+            The plant's state.
+        """
+        sc = self.scenario
+        if sc.destination_m is None or sc.deadline_s is None:
+            return self.cruise_mps
+        left_s = max(sc.deadline_s - state.time_s, self.dt)
+        need = max(sc.destination_m - state.position_m, 0.0) / left_s
+        return min(max(need, sc.speed_min_mps), sc.speed_max_mps)
+
     def command(self, state: PlantState) -> Command:
         grade = self.scenario.grade(state.position_m)
-        target = min(self.cruise_mps, self.scenario.speed_max_at(state.position_m))
+        target = min(self.cruise_speed_mps(state), self.scenario.speed_max_at(state.position_m))
         force = lower_level.speed_tracking_force_N(self.params.vehicle, state.speed_mps, target, grade,
                                                     SPEED_TIME_CONSTANT_S)
         return Command(force, self.battery_setpoint_K(state), self.cabin_request_K(state))

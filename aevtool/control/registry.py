@@ -3,7 +3,9 @@ from __future__ import annotations
 
 from .baselines import BASELINES
 
-STRATEGIES: tuple[str, ...] = ("mpc", *BASELINES)
+CONTROLLERS: tuple[str, ...] = ("mpc", *BASELINES)   # the closed-loop strategies (what a car could run)
+REFERENCE = "optimal"                                  # the full-horizon optimum every comparison is measured against
+STRATEGIES: tuple[str, ...] = (*CONTROLLERS, REFERENCE)
 
 
 def make_strategy(name: str, **options):
@@ -12,8 +14,8 @@ def make_strategy(name: str, **options):
     Parameters
     ----------
     name : str
-        One of :data:`STRATEGIES`: ``"mpc"``, ``"propulsion-priority"``, ``"heat-from-start"`` or
-        ``"distance-preheat"``.
+        One of :data:`STRATEGIES`: ``"mpc"``, ``"propulsion-priority"``, ``"heat-from-start"``,
+        ``"distance-preheat"`` or ``"optimal"`` (the full-horizon reference, solved at reset).
     **options
         Passed to the strategy's constructor (e.g. ``threshold_m`` for distance-preheat).
 
@@ -26,6 +28,10 @@ def make_strategy(name: str, **options):
         from .mpc import MPCStrategy
 
         return MPCStrategy(**options)
+    if name == REFERENCE:
+        from .optimal.strategy import OptimalStrategy
+
+        return OptimalStrategy(**options)
     if name in BASELINES:
         return BASELINES[name](**options)
     raise ValueError(f"unknown strategy {name!r}; choose one of {', '.join(STRATEGIES)}")

@@ -51,6 +51,31 @@ def load_ocv(table: str) -> OCVCurve:
     return OCVCurve(soc, ocv)
 
 
+def cell_current_from_emf_A(emf_V, r0_ohm, cell_power_W, heater_S, sqrt=math.sqrt):
+    """The low-current root of I = P / V_t + g V_t with V_t = e - I R0 (eq. 9-10), in A.
+
+    Written without cancellation as 2 (g e^2 + P) / ((1 + 2 R0 g) e + sqrt(e^2 - 4 (1 + R0 g) R0 P));
+    with g = 0 it is 2P / (e + sqrt(disc)). Plain arithmetic, so it also takes symbolic arguments (with
+    their `sqrt`).
+
+    Parameters
+    ----------
+    emf_V : float
+        OCV - V_c of the cell, V.
+    r0_ohm : float
+        Series resistance, ohm.
+    cell_power_W : float
+        Load per cell besides the heater, W.
+    heater_S : float
+        The pack heater as a conductance per cell, S.
+    sqrt : callable
+        Square root for the argument type.
+    """
+    k = 1.0 + r0_ohm * heater_S
+    disc = emf_V * emf_V - 4.0 * k * r0_ohm * cell_power_W
+    return 2.0 * (heater_S * emf_V * emf_V + cell_power_W) / ((2.0 * k - 1.0) * emf_V + sqrt(disc))
+
+
 class Battery:
     """Cell-level equations plus the pack's topology; stateless (the state lives in the plant)."""
 
@@ -91,14 +116,12 @@ class Battery:
         e = self.ocv_V(soc) - vc_V
         r0 = self.p.r0_ohm
         k = 1.0 + r0 * heater_S
-        disc = e * e - 4.0 * k * r0 * cell_power_W
-        if disc < 0.0:
+        if e * e - 4.0 * k * r0 * cell_power_W < 0.0:
             raise PowerLimitError(
                 f"cell power {cell_power_W:.1f} W exceeds the maximum {e * e / (4 * k * r0):.1f} W "
                 f"at SoC {soc:.3f}"
             )
-        # (e - V_t) / R0 written without cancellation; with g = 0 it is 2P / (e + sqrt(disc))
-        return 2.0 * (heater_S * e * e + cell_power_W) / ((2.0 * k - 1.0) * e + math.sqrt(disc))
+        return cell_current_from_emf_A(e, r0, cell_power_W, heater_S)
 
     def terminal_V(self, soc: float, vc_V: float, cell_current_A: float) -> float:
         return self.ocv_V(soc) - vc_V - cell_current_A * self.p.r0_ohm

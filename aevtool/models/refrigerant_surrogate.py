@@ -117,10 +117,15 @@ class SurrogateBackend:
         if not self.in_domain(evap_K, cond_K):
             self.fallbacks += 1
             return coolprop_backend(self.refrigerant, self.superheat_K, self.subcooling_K).thermo(evap_K, cond_K)
+        return self.fitted_thermo(evap_K, cond_K)
+
+    def fitted_thermo(self, evap_K, cond_K, exp=math.exp) -> CycleThermo:
+        """The fit itself, without the domain check: plain arithmetic, so it also takes symbolic
+        temperatures (with their `exp`), e.g. in the optimal-control problem."""
         ue = _to_unit(evap_K, *self.evap_range)
         lift = cond_K - evap_K
         return CycleThermo(
-            math.exp(_cheb(ue, self._ln_rho1)),
+            exp(_cheb(ue, self._ln_rho1)),
             _cheb(ue, self._h1),
             _cheb2(ue, _lift_coordinate(evap_K, cond_K, self.cond_range[1]), self._dhs) * lift,
             _cheb(_to_unit(cond_K, *self.cond_range), self._h3),

@@ -11,6 +11,7 @@ SoC change.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Callable
 
@@ -136,6 +137,35 @@ class Plant:
         self.heat_pump = HeatPump(params.hvac)
         self.air_flow_WpK = air_stream_WpK(params.cabin)
 
+    def heater_conductance_S(self, s: PlantState, heater_A: float, other_cell_W: float) -> tuple[float, float, float]:
+        """The heater's duty held over a step, as a conductance per cell: the law's current at the step's
+        terminal voltage, at most full duty (a resistance across the pack passes at most V / R_h).
+
+        Parameters
+        ----------
+        s : PlantState
+            State at the step's start.
+        heater_A : float
+            Mean heater current the BTMS law asks for, A.
+        other_cell_W : float
+            Every other load per cell at the step's start, W.
+
+        Returns
+        -------
+        (g_S, pack_V, limit_A) : tuple of float
+            Conductance per cell in S, pack terminal voltage in V with the heater on, and the heater's
+            current limit at that voltage in A (0, nan and inf with the heater off).
+        """
+        bat = self.battery
+        if heater_A <= 0.0:
+            return 0.0, math.nan, math.inf  # off: no solve needed
+        g = 0.0
+        for _ in range(HEATER_DUTY_ITERATIONS):
+            v_pack = bat.pack_voltage_V(bat.terminal_V(s.soc, s.vc_V, bat.cell_current_A(s.soc, s.vc_V, other_cell_W, g)))
+            limit_A = bat.heater_current_limit_A(v_pack)
+            g = bat.heater_conductance_S(min(heater_A, limit_A), v_pack)
+        return g, v_pack, limit_A
+
     def step(self, s: PlantState, cmd: Command, grade: Callable[[float], float],
              ambient_K: Callable[[float], float], dt: float) -> tuple[PlantState, StepRecord]:
         """Advance one step of `dt` seconds from state `s` under command `cmd`.
@@ -186,16 +216,9 @@ class Plant:
         wheel_N = force.motor_N + force.friction_N
         n_cells = bat.n_cells
         other0 = (propulsion_power_W(p.vehicle, motor_N, s.speed_mps) + fixed_W) / n_cells
-        # the heater's duty, held over the step: the law's current at the step's terminal voltage, at
-        # most full duty (a resistance across the pack passes at most V / R_h)
-        g = 0.0
-        if heater_A > 0.0:
-            for _ in range(HEATER_DUTY_ITERATIONS):
-                v_pack = bat.pack_voltage_V(bat.terminal_V(s.soc, s.vc_V, bat.cell_current_A(s.soc, s.vc_V, other0, g)))
-                limit_A = bat.heater_current_limit_A(v_pack)
-                g = bat.heater_conductance_S(min(heater_A, limit_A), v_pack)
-            if heater_A > limit_A * (1.0 + lower_level.SATURATION_TOLERANCE):
-                heater_A, heater_sat = float(limit_A), True
+        g, v_pack, limit_A = self.heater_conductance_S(s, heater_A, other0)
+        if heater_A > limit_A * (1.0 + lower_level.SATURATION_TOLERANCE):
+            heater_A, heater_sat = float(limit_A), True
         if heater_sat:
             events.append("heater_saturated")
 

@@ -182,8 +182,11 @@ def summary_rows(summary: dict) -> list[tuple[str, str]]:
                      f"(pack heater {ch['heating_J'] / J_PER_KWH:.3f} kWh)"))
         tc = summary["trip_and_charge"]
         rows.append(("back on the road after", f"{tc['duration_s'] / 60:.1f} min (driving and charging)"))
-    if summary.get("solver"):
-        s = summary["solver"]
+    s = summary.get("solver")
+    if s and s.get("solver") == "ipopt":
+        rows.append(("optimal control (IPOPT)", f"{s['status']} in {s['iterations']} iterations, {s['solve_s']:.1f} s; "
+                     f"{s['steps']} steps; largest constraint residual {s['constraint_violation']:.1e}"))
+    elif s:
         rows.append(("MPC step time", f"median {s['median_ms']:.2f} ms, p95 {s['p95_ms']:.2f} ms, max {s['max_ms']:.2f} ms"))
         rows.append(("solver failures / fallbacks", f"{s['failures']} / {s['fallbacks']}"))
     rows.append(("wall time", fmt(summary["wall_time_s"], "s")))

@@ -25,6 +25,7 @@ COMFORT_K = (293.15, 297.15)          # cabin comfort band, 20-24 C
 WARMUP_S = 300.0                      # the paper's cabin reaches its request within 300 s
 AMBIENT_RANGE_K = (200.0, 330.0)      # a constant ambient outside this range is refused
 DEFAULT_AMBIENT_K = 268.15
+FORCE_RATE_MAX_NPS = 500.0            # wheel-force change a passenger accepts, N/s (~0.26 m/s^3 on 1.9 t)
 
 
 def paper_initial_state() -> PlantState:
@@ -96,6 +97,11 @@ class Scenario:
         Route cache used when `grade` is a route name (default: ./routes, else the repository's).
     charge_on_arrival : bool
         Simulate the DC fast charge at the destination (params.charging) and report it. Default True.
+    force_rate_max_Nps : float or None
+        Driving comfort: the largest change of the wheel-force command per second, N/s, held by every
+        strategy (:func:`aevtool.simulate` limits any command that exceeds it and counts the steps) and
+        by the optimal reference. Default 500 N/s; None for no limit (drive cycles, whose trace fixes the
+        accelerations).
     info : dict
         Extra facts written into the summary's ``scenario`` section.
     """
@@ -117,6 +123,7 @@ class Scenario:
     command: str = "aevtool.simulate"
     routes_dir: str | Path | None = None
     charge_on_arrival: bool = True
+    force_rate_max_Nps: float | None = FORCE_RATE_MAX_NPS
     info: dict[str, Any] = field(default_factory=dict)
 
     def replace(self, **changes: Any) -> "Scenario":
@@ -179,6 +186,9 @@ class Scenario:
         if not 0 <= self.speed_min_mps < self.speed_max_mps:
             raise ScenarioError(f"speed bounds must satisfy 0 <= Scenario.speed_min_mps ({self.speed_min_mps}) < "
                                 f"Scenario.speed_max_mps ({self.speed_max_mps})")
+        v = self.force_rate_max_Nps
+        if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float)) or not v > 0 or not math.isfinite(v)):
+            raise ScenarioError(f"Scenario.force_rate_max_Nps = {v!r} must be a number > 0 (N/s) or None")
         if self.warmup_s < 0:
             raise ScenarioError(f"Scenario.warmup_s = {self.warmup_s} must be >= 0")
         for name in ("battery_window_K", "cabin_comfort_K"):

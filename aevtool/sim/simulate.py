@@ -2,6 +2,7 @@
 the output contract's columns and summarised (``summary.json``)."""
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections import Counter
 from dataclasses import dataclass, field
@@ -15,7 +16,7 @@ from ..models.battery import PowerLimitError
 from ..params import Params
 from ..units import J_PER_KWH
 from .charge import charge
-from .plant import Plant, PlantState
+from .plant import Command, Plant, PlantState
 from .scenario import Scenario
 from .strategy import Strategy
 
@@ -75,12 +76,40 @@ class SimResult:
         return overview_figure(self.timeseries, self.summary)
 
 
+class ForceRateLimit:
+    """Driving comfort (``Scenario.force_rate_max_Nps``): each wheel-force command may differ from the one
+    before by at most rate x dt; a command beyond is limited, and the step counted as
+    ``force_rate_limited``. The first command is free.
+
+    Parameters
+    ----------
+    rate_Nps : float or None
+        Largest change per second, N/s (None: no limit).
+    dt : float
+        Control step, s.
+    """
+
+    def __init__(self, rate_Nps: float | None, dt: float):
+        self.step_N = None if rate_Nps is None else rate_Nps * dt
+        self.previous_N: float | None = None
+
+    def __call__(self, cmd: Command) -> tuple[Command, bool]:
+        limited = False
+        if self.step_N is not None and self.previous_N is not None:
+            lo, hi = self.previous_N - self.step_N, self.previous_N + self.step_N
+            if not lo - 1e-6 <= cmd.force_N <= hi + 1e-6:
+                cmd, limited = dataclasses.replace(cmd, force_N=min(max(cmd.force_N, lo), hi)), True
+        self.previous_N = cmd.force_N
+        return cmd, limited
+
+
 def _step_all(plant: Plant, scenario: Scenario, strategy: Strategy, dt: float,
               progress: Callable[[float], None] | None):
     state = scenario.initial
     rows, events, notes = [], Counter(), []
     reason = "time limit"
     reached = False
+    limit_force = ForceRateLimit(scenario.force_rate_max_Nps, dt)
     while True:
         if scenario.destination_m is not None and state.position_m >= scenario.destination_m:
             reached, reason = True, "destination reached"
@@ -90,7 +119,7 @@ def _step_all(plant: Plant, scenario: Scenario, strategy: Strategy, dt: float,
             break
         if state.time_s >= scenario.max_time_s - 1e-9:
             break
-        cmd = strategy.command(state)
+        cmd, limited = limit_force(strategy.command(state))
         try:
             new, rec = plant.step(state, cmd, scenario.grade, scenario.ambient_K, dt)
         except PowerLimitError as exc:
@@ -99,6 +128,8 @@ def _step_all(plant: Plant, scenario: Scenario, strategy: Strategy, dt: float,
             break
         rows.append(rec.row)
         events.update(rec.events)
+        if limited:
+            events["force_rate_limited"] += 1
         state = new
         if progress is not None:
             progress(state.time_s)

@@ -109,7 +109,7 @@ def pareto_study(params: Params, scenario, time_values_kW: list[float], out: Pat
 
     import pandas as pd
 
-    from ..control.registry import STRATEGIES, make_strategy
+    from ..control.registry import CONTROLLERS, make_strategy
     from ..sim.simulate import simulate
 
     stream = stream or sys.stderr
@@ -118,7 +118,7 @@ def pareto_study(params: Params, scenario, time_values_kW: list[float], out: Pat
     out = Path(out)
     clear_previous_outputs(out)
     runs = [("mpc (window held)", "mpc", 0.0)] + [(f"mpc, {v:g} kWh/h", "mpc", float(v)) for v in time_values_kW]
-    runs += [(name, name, 0.0) for name in STRATEGIES if name != "mpc"]
+    runs += [(name, name, 0.0) for name in CONTROLLERS if name != "mpc"]
     rows = []
     for label, name, w in runs:
         stream.write(f"pareto: {label} ...\n")

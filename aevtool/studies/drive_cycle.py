@@ -105,6 +105,7 @@ def cycle_scenario(name: str, cycle: pd.DataFrame, ambient_K: float = COLD_TEST_
         initial=initial_state(float(v[0]), soc, ambient_K, ambient_K), speed_min_mps=0.0,
         speed_max_mps=max(float(v.max()) * 1.2, 1.0), max_time_s=float(t[-1] - t[0]),
         speed_trace=Tabulated(t - t[0], v), battery_window_K=None, cabin_comfort_K=None, charge_on_arrival=False,
+        force_rate_max_Nps=None,  # the cycle fixes the accelerations
         info={"cycle_distance_m": float(dist[-1])},
     )
 

@@ -8,7 +8,8 @@ from typing import Callable
 
 import pandas as pd
 
-from ..control.registry import make_strategy
+from ..control.optimal.ocp import GUESS_STRATEGY
+from ..control.registry import REFERENCE, make_strategy
 from ..fileio import (
     atomic_write,
     atomic_write_text,
@@ -106,7 +107,8 @@ def comparison_rows(results: dict[str, SimResult]) -> list[list[str]]:
         leave = leave_time_s(s)
         rows.append([name, fmt(leave / 60.0, "min", 4) if leave < float("inf") else "never",
                      fmt(s["arrival_time_s"], "s", 4), fmt(ch.get("duration_s"), "s", 4),
-                     f"{e['total'] / J_PER_KWH:.3f}", f"{ch['grid_energy_J'] / J_PER_KWH:.2f}" if ch else "n/a",
+                     f"{e['total'] / J_PER_KWH:.3f}", f"{e['chemical'] / J_PER_KWH:.3f}", _gap_text(results, name),
+                     f"{ch['grid_energy_J'] / J_PER_KWH:.2f}" if ch else "n/a",
                      f"{ch['heating_J'] / J_PER_KWH:.3f}" if ch else "n/a",
                      *(f"{e[k] / J_PER_KWH:.3f}" for k in ("propulsion", "hvac", "heater")),
                      f"{s['final_soc']:.4f}", f"{fmt(s['battery_ready'])} ({s['final_battery_temp_K']:.2f} K)",
@@ -114,7 +116,15 @@ def comparison_rows(results: dict[str, SimResult]) -> list[list[str]]:
     return rows
 
 
+def _gap_text(results: dict[str, SimResult], name: str) -> str:
+    gap = gap_to_optimum(results, name)
+    if gap is None:
+        return "n/a"
+    return "reference" if name == REFERENCE else f"{100 * gap:+.2f} %"
+
+
 COMPARISON_HEADER = ["strategy", "back on the road after", "arrival", "charging", "pack kWh (drive)",
+                     "cells kWh (drive)", "gap to the optimum (cells)",
                      "grid kWh (charge)", "heater at charger kWh", "propulsion kWh", "HVAC kWh", "heater kWh",
                      "SoC on arrival", "battery ready (T)", "comfort violation", "meets all requirements"]
 
@@ -129,8 +139,16 @@ def verdicts(results: dict[str, SimResult]) -> list[str]:
     if not meets_requirements(mpc):
         out.append("The MPC run did not meet every requirement (see its notes); the energy comparison below "
                    "is not like for like.")
+    if REFERENCE in results:
+        ref = results[REFERENCE].summary
+        gap = gap_to_optimum(results, "mpc")
+        met = "meets" if meets_requirements(ref) else "does NOT meet"
+        out.append(f"- against the **optimum** (full-horizon, same plant, same comfort limit; it {met} every "
+                   f"requirement): the MPC draws {100 * gap:+.2f} % chemical energy from the cells "
+                   f"({mpc['energy_J']['chemical'] / J_PER_KWH:.3f} vs {ref['energy_J']['chemical'] / J_PER_KWH:.3f} kWh) "
+                   f"and {100 * (e_mpc - ref['energy_J']['total']) / ref['energy_J']['total']:+.2f} % terminal energy.")
     for name, r in results.items():
-        if name == "mpc":
+        if name in ("mpc", REFERENCE):
             continue
         s = r.summary
         e, t_s = s["energy_J"]["total"], leave_time_s(s)
@@ -148,6 +166,50 @@ def verdicts(results: dict[str, SimResult]) -> list[str]:
             out.append(f"- against **{name}**: it does not meet every requirement, so its energy "
                        f"({e / J_PER_KWH:.3f} kWh from the pack) is not a like-for-like comparison{when}.")
     return out
+
+
+def run_strategies(params: Params, scenario: Scenario, names: list[str], dt: float = 1.0) -> dict[str, SimResult]:
+    """Simulate strategies by name, the closed-loop ones first; the optimum (``"optimal"``) starts IPOPT from
+    the distance-preheat run when there is one.
+
+    Parameters
+    ----------
+    params : Params
+        Parameter set.
+    scenario : Scenario
+        The trip.
+    names : list of str
+        Strategy names (see ``aevtool.STRATEGIES``).
+    dt : float
+        Control and plant step, s.
+
+    Returns
+    -------
+    dict
+        Strategy name -> SimResult, in the order of `names`.
+    """
+    results = {name: run_one(params, scenario, name, dt) for name in names if name != REFERENCE}
+    if REFERENCE in names:
+        guess = results.get(GUESS_STRATEGY)
+        print(f"{scenario.command} {REFERENCE}: solving the whole trip (CasADi + IPOPT) ...", file=sys.stderr, flush=True)
+        results[REFERENCE] = run_one(params, scenario, make_strategy(REFERENCE, guess=guess), dt)
+    return {name: results[name] for name in names}
+
+
+def gap_to_optimum(results: dict[str, SimResult], name: str) -> float | None:
+    """A strategy's chemical energy above the optimum's, as a fraction (None without an optimum row).
+
+    Parameters
+    ----------
+    results : dict
+        Strategy name -> SimResult.
+    name : str
+        The strategy.
+    """
+    if REFERENCE not in results:
+        return None
+    ref = results[REFERENCE].summary["energy_J"]["chemical"]
+    return (results[name].summary["energy_J"]["chemical"] - ref) / ref
 
 
 def run_comparison(params: Params, scenario: Scenario, names: list[str], out_dir: Path, title: str,
@@ -180,7 +242,7 @@ def run_comparison(params: Params, scenario: Scenario, names: list[str], out_dir
         Strategy name -> SimResult.
     """
     clear_previous_outputs(out_dir)
-    results = {name: run_one(params, scenario, name, dt) for name in names}
+    results = run_strategies(params, scenario, names, dt)
     extra = headline(results, params) if headline else ""
     versus = ("## The MPC against the baselines\n\n" + table(COMPARISON_HEADER, comparison_rows(results))
               + "\n\n" + "\n".join(verdicts(results)))

@@ -139,7 +139,7 @@ def parse_spec(data: dict, where: str = "spec") -> SweepSpec:
     -------
     SweepSpec
     """
-    from ..control.registry import STRATEGIES
+    from ..control.registry import CONTROLLERS, STRATEGIES
     from ..params import load_preset
 
     unknown = set(data) - {"sweep", "axes"}
@@ -153,7 +153,7 @@ def parse_spec(data: dict, where: str = "spec") -> SweepSpec:
     base = sw.get("base")
     if not isinstance(base, str) or not (base in BASES or base.startswith("route:")):
         raise SpecError(f"{where}: [sweep] base = {base!r}; choose {', '.join(BASES)} or route:NAME")
-    strategies = sw.get("strategies", list(STRATEGIES))
+    strategies = sw.get("strategies", list(CONTROLLERS))
     if not isinstance(strategies, list) or not strategies:
         raise SpecError(f"{where}: [sweep] strategies must be a non-empty list")
     for s in strategies:

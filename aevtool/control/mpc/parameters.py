@@ -27,6 +27,8 @@ from .problem import KJ, SOC_SCALE
 
 SOC_SLACK_WEIGHT_PER_PERMILLE = 1e4   # kJ; one per mille of SoC is ~300 kJ at the pack: reaching the charger comes first
 SPEED_SLACK_WEIGHT_PER_KJ = 50.0      # a speed bound is held unless it cannot be (e.g. at the start)
+FORCE_RATE_SLACK_WEIGHT_PER_KN = 1e3  # kJ per kN beyond the comfort limit: held unless the force bounds forbid it
+UNLIMITED_FORCE_STEP_KN = 100.0       # the force-rate bound where none applies
 MIN_PLAN_SPEED_MPS = 1.0              # the plan's speeds are floored here before dt = dx / v is formed
 
 
@@ -213,14 +215,40 @@ def requirement_values(params: Params, scenario: Scenario, h: Horizon) -> dict:
             "window_lo": wlo + m.window_margin_K, "window_hi": whi - m.window_margin_K}
 
 
-def weight_values(params: Params, h: Horizon) -> dict:
-    """The objective's weights (paper eq. 18: w1 HVAC, w2 propulsion, w3 heater) and the slack prices.
-    With a value of time the battery window is priced by the charging time instead of held."""
+def chemical_per_terminal(battery: Battery, h: Horizon, cell_ocv_V: np.ndarray) -> np.ndarray:
+    """The cells' chemical energy per unit of terminal energy at the margin, along the previous plan:
+    d(OCV I)/dP with P = (OCV - I (R0 + R1)) I (eq. 9-10, the RC branch settled), OCV / (OCV - 2 I (R0 + R1)).
+    Above 1 by the Joule loss that one more kW of load costs at the plan's current."""
+    r = battery.p.r0_ohm + battery.p.r1_ohm
+    return cell_ocv_V / np.maximum(cell_ocv_V - 2.0 * h.i_cell_A * r, 0.5 * cell_ocv_V)
+
+
+def weight_values(params: Params, h: Horizon, marginal: np.ndarray) -> dict:
+    """The objective's weights (paper eq. 18: w1 HVAC, w2 propulsion, w3 heater), each times the cells'
+    energy per kJ at the pack (`marginal`, from :func:`chemical_per_terminal`) when the objective is the
+    chemical energy, and the slack prices. With a value of time the battery window is priced by the
+    charging time instead of held."""
     m = params.mpc
     window_w = 0.0 if m.time_value_kW > 0 else m.window_slack_weight_perK * KJ
-    return {"w": np.array([m.w_hvac, m.w_propulsion]), "heater_cost": m.w_heater * h.dt,
-            "slack_w": np.array([window_w, m.deadline_slack_weight_pers * KJ,
-                                 SOC_SLACK_WEIGHT_PER_PERMILLE, m.force_rate_weight, SPEED_SLACK_WEIGHT_PER_KJ])}
+    per_kJ = marginal if m.objective == "chemical" else np.ones(h.n)
+    return {"ehv_cost": m.w_hvac * per_kJ, "ep_cost": m.w_propulsion * per_kJ, "heater_cost": m.w_heater * h.dt * per_kJ,
+            "slack_w": np.array([window_w, m.deadline_slack_weight_pers * KJ, SOC_SLACK_WEIGHT_PER_PERMILLE,
+                                 m.force_rate_weight, SPEED_SLACK_WEIGHT_PER_KJ, FORCE_RATE_SLACK_WEIGHT_PER_KN])}
+
+
+def force_rate_values(scenario: Scenario, h: Horizon, applied_N: float | None) -> dict:
+    """Driving comfort (``Scenario.force_rate_max_Nps``): the wheel force may change by rate x time between
+    intervals (half of each interval's duration on either side of the change), and by rate x dt from the
+    force applied last; no limit before the first command."""
+    rate = scenario.force_rate_max_Nps
+    free = UNLIMITED_FORCE_STEP_KN
+    if rate is None:
+        return {"dw_max": np.full(h.n, free), "w_prev": 0.0}
+    gap = np.concatenate([[h.dt[0]], 0.5 * (h.dt[1:] + h.dt[:-1])])
+    dw = rate * gap * KJ
+    if applied_N is None:
+        dw[0] = free
+    return {"dw_max": np.minimum(dw, free), "w_prev": (applied_N or 0.0) * KJ}
 
 
 def charge_time_values(params: Params, fit) -> dict:

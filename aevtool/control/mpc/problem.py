@@ -12,7 +12,7 @@ from .hvac_map import N_TANGENTS
 
 N_TIME_TANGENTS = 8
 KJ = 1e-3  # the QP works in kJ, kN, kW, m, s, K
-SOLUTION_VARIABLES = ("Fm", "Fb", "Ph", "Q", "ep", "ehv", "s_c", "s_soc", "s_w", "s_t", "tau")
+SOLUTION_VARIABLES = ("Fm", "Fb", "Ph", "Q", "ep", "ehv", "s_c", "s_soc", "s_w", "s_t", "tau", "s_f")
 STATE_VARIABLES = ("_e", "_tb", "_tc", "_soc")
 KINETIC_SCALE_KJ = 100.0
 TEMP_NOMINAL_K = 300.0
@@ -76,9 +76,12 @@ class MPCProblem:
         self.e_min, self.e_max = P(n), P(n)              # kinetic-energy bounds at nodes 1..n, kJ
         self.ph_max = P(n, nonneg=True)                  # heater power bound, kW (with reserve)
         self.tb_max, self.soc_min = P(), P()
-        self.w = P(2, nonneg=True)                       # w1 (HVAC), w2 (propulsion)
-        self.heater_cost = P(n, nonneg=True)             # w3 * dt: heater energy weight per kW
-        self.slack_w = P(5, nonneg=True)                 # window, deadline, soc, force-rate, speed
+        self.ep_cost = P(n, nonneg=True)                 # w2 x the cells' energy per kJ at the pack, per interval
+        self.ehv_cost = P(n, nonneg=True)                # w1 x the same
+        self.heater_cost = P(n, nonneg=True)             # w3 x the same x dt: heater energy weight per kW
+        self.slack_w = P(6, nonneg=True)                 # window, deadline, soc, force-rate, speed, force-rate limit
+        self.dw_max = P(n, nonneg=True)                  # largest wheel-force change into each interval, kN
+        self.w_prev = P()                                # the wheel force applied last, kN
         if charge_time:
             self.ct_soc = P(nonneg=True)                 # charging-time cost per per mille of arrival SoC, kJ
             self.ct_hinge = P(nonneg=True)               # ... per K of arrival temperature below ct_T, kJ/K
@@ -101,12 +104,13 @@ class MPCProblem:
         self.s_w, self.s_t = V(), V()
         self.s_v = V(n)                                  # speed-bound slack, kJ of kinetic energy
         self.tau = V(n)                                  # interval durations, s
+        self.s_f = V(n)                                  # force-rate slack, kN
 
         E, Tb, Tc, soc = self.E, self.Tb, self.Tc, self.soc
         mul = cp.multiply
         cons = [
             self.Fb <= 0, self.Fb >= self.fb_lo, self.Ph >= 0, self.Q >= 0, self.ehv >= 0, self.s_c >= 0, self.s_soc >= 0,
-            self.s_w >= 0, self.s_t >= 0, self.s_v >= 0,
+            self.s_w >= 0, self.s_t >= 0, self.s_v >= 0, self.s_f >= 0,
             E[0] == self.E0, Tb[0] == self.Tb0, Tc[0] == self.Tc0, soc[0] == self.soc0,
             E[1:] == mul(self.e_keep, E[:-1]) + mul(self.e_gain_dx, self.Fm + self.Fb) + self.e_const,
             E[1:] + self.s_v >= self.e_min, E[1:] - self.s_v <= self.e_max,
@@ -121,6 +125,9 @@ class MPCProblem:
             Tc + self.s_c >= self.comfort_lo, Tc - self.s_c <= self.comfort_hi,
             Tb[n] + self.s_w >= self.window_lo, Tb[n] - self.s_w <= self.window_hi,
         ]
+        wheel = self.Fm + self.Fb
+        step = cp.hstack([wheel[0] - self.w_prev, wheel[1:] - wheel[:-1]])
+        cons += [step <= self.dw_max + self.s_f, -step <= self.dw_max + self.s_f]
         for j in range(N_TANGENTS):
             cons.append(self.ehv >= mul(self.hv_slope_dt[:, j], self.Q) + self.hv_icpt_dt[:, j])
         if charge_time:
@@ -129,7 +136,8 @@ class MPCProblem:
         e_mid = 0.5 * (E[:-1] + E[1:])
         for j in range(N_TIME_TANGENTS):
             cons.append(self.tau >= mul(self.time_slope[:, j], e_mid) + self.time_icpt[:, j])
-        objective = (self.w[0] * cp.sum(self.ehv) + self.w[1] * cp.sum(self.ep) + self.heater_cost @ self.Ph
+        objective = (self.ehv_cost @ self.ehv + self.ep_cost @ self.ep + self.heater_cost @ self.Ph
+                     + self.slack_w[5] * cp.sum(self.s_f)
                      + self.slack_w[0] * self.s_w + self.slack_w[1] * self.s_t
                      + self.slack_w[2] * cp.sum(self.s_soc) + self.comfort_weight @ self.s_c
                      + self.slack_w[4] * cp.sum(self.s_v)

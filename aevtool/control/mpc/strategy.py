@@ -124,6 +124,7 @@ class MPCStrategy(StrategyBase):
             self.charge_fit = fit_charge_time(params, float(scenario.ambient_K(scenario.deadline_s)))
             self.notes.append(f"value of time {m.time_value_kW:g} kWh per hour at the charger: the battery window is "
                               f"priced by the predicted charging time (fit within {self.charge_fit.max_error_s:.0f} s)")
+        self.applied_force_N = None
         self.plan = self._initial_plan(s0, mean_speed)
         for _ in range(self.iterations_at_start):
             self._solve(s0, record=False)
@@ -175,7 +176,9 @@ class MPCStrategy(StrategyBase):
                   **parameters.battery_thermal_values(p, self.battery, s, h, cell_ocv, joule),
                   **parameters.cabin_values(p, s, h), **parameters.heat_pump_values(p, self.hvac_map, h), **soc,
                   **parameters.time_values(p, sc, s, h, self.time_tangent_E_kJ),
-                  **parameters.requirement_values(p, sc, h), **parameters.weight_values(p, h),
+                  **parameters.requirement_values(p, sc, h),
+                  **parameters.weight_values(p, h, parameters.chemical_per_terminal(self.battery, h, cell_ocv)),
+                  **parameters.force_rate_values(sc, h, self.applied_force_N),
                   **parameters.proximal_values(h), **parameters.charge_time_values(p, self.charge_fit),
                   **self.nominal}
         return values, {"x": h.x, "t": h.t_nodes, "dt": h.dt, "ocv_pack": ocv_pack}
@@ -244,6 +247,10 @@ class MPCStrategy(StrategyBase):
             force = float(np.interp(s.position_m, plan["x"], plan["fm_N"] + plan["fb_N"]))
             heater_W = float(np.interp(s.position_m, plan["x"], plan["ph_W"]))
             heat_W = float(np.interp(s.position_m, plan["x"], plan["q_W"]))
+        rate = self.scenario.force_rate_max_Nps
+        if rate is not None and self.applied_force_N is not None:  # the QP holds it to its tolerance; the limit is exact
+            force = min(max(force, self.applied_force_N - rate * self.dt), self.applied_force_N + rate * self.dt)
+        self.applied_force_N = force
         return self.to_command(s, force, heater_W, heat_W)
 
     def to_command(self, s: PlantState, force_N: float, heater_W: float, heat_W: float) -> Command:
