@@ -42,6 +42,15 @@ def main() -> None:
         print(f"{label:26} {wall:7.2f} {wall / base:6.2f} {np.median(step):8.2f}ms {np.percentile(step, 95):6.2f} "
               f"{step.max():7.1f} {np.median(osqp):8.2f}ms {np.percentile(osqp, 95):6.2f} "
               f"{s['solver']['failures']:5d} {s['energy_J']['total'] / J_PER_KWH:9.3f}")
+    from aevtool.control.optimal.ocp import solve_optimal
+
+    t = time.perf_counter()
+    sol = solve_optimal(load_preset(), case_study_1())
+    st = sol.stats
+    print(f"{'optimum (IPOPT, whole trip)':26} {time.perf_counter() - t:7.2f} {(time.perf_counter() - t) / base:6.2f} "
+          f"{1e3 * st['solve_s'] / st['iterations']:8.2f}ms per IPOPT iteration, {st['iterations']} iterations, "
+          f"{st['steps']} steps; cells {st['chemical_J'] / J_PER_KWH:.3f} kWh, terminal {st['terminal_J'] / J_PER_KWH:.3f} kWh")
+    print(f"fallbacks (compiled path): {rows[0][4]['solver']['fallbacks']}")
     print("step = the MPC's whole control step (parameters along the previous plan, QP update, solve, "
           "read-out); OSQP = OSQP's own solve time for the same QP. Wall time includes reset (QP compile).")
 

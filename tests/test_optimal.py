@@ -1,0 +1,168 @@
+"""The optimal reference: its step against the plant's, a closed-form optimum, and the optimum against
+every strategy on the same scenarios."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from aevtool.control.optimal.dynamics import StepModel
+from aevtool.control.optimal.ocp import OptimalControlError, solve_optimal
+from aevtool.control.registry import CONTROLLERS, make_strategy
+from aevtool.models.profiles import Sinusoid, Tabulated, constant
+from aevtool.models.vehicle import propulsion_power_W, resistive_force_N, split_force
+from aevtool.sim import lower_level
+from aevtool.sim.plant import Command, Plant, PlantState, initial_state
+from aevtool.sim.scenario import Scenario
+from aevtool.sim.simulate import simulate
+from aevtool.studies.runner import meets_requirements
+
+pytest.importorskip("casadi")
+
+
+def _plant_and_step_agree(params, grade, ambient, rng, trials=40):
+    plant = Plant(params)
+    model = StepModel(params, grade, 1.0, (0.05, 0.35))
+    worst = 0.0
+    b = params.battery
+    for k in range(trials):
+        s = PlantState(float(rng.uniform(0, 600)), float(rng.uniform(0, 9000)), float(rng.uniform(15, 33)),
+                       float(rng.uniform(0.1, 0.3)), float(rng.uniform(0, 0.05)), float(rng.uniform(285, 315)),
+                       float(rng.uniform(275, 297)), float(rng.uniform(275, 297)))
+        heater_A = float(rng.uniform(0, 85)) if k % 3 else 0.0
+        rpm = float(rng.uniform(0, 7000)) if k % 4 else 0.0
+        force = float(rng.uniform(-4000, 4000))
+        cmd = Command(force, lower_level.battery_setpoint_for_current_K(params.controllers, s.battery_temp_K, heater_A),
+                      lower_level.cabin_setpoint_for_rpm_K(params.controllers, s.cabin_temp_K, rpm))
+        new, rec = plant.step(s, cmd, grade, ambient, 1.0)
+        row = rec.row
+        split = split_force(params.vehicle, force, s.speed_mps)
+        other = (propulsion_power_W(params.vehicle, split.motor_N, s.speed_mps) + row["hvac_power_W"]
+                 + params.auxiliary.power_W) / plant.battery.n_cells
+        g, _, _ = plant.heater_conductance_S(s, row["heater_current_A"], other)
+        duty = g * b.heater_resistance_ohm * b.n_parallel / b.n_series
+        u = [max(split.motor_N, 0.0), min(split.motor_N, 0.0), split.friction_N, duty, row["compressor_rpm"],
+             row["air_in_temp_K"]]
+        y1, out = model(s.as_tuple(), u, [ambient(s.time_s), ambient(s.time_s + 0.5), ambient(s.time_s + 1.0)])
+        ref = np.array(new.as_tuple())
+        worst = max(worst, float(np.max(np.abs(y1 - ref) / np.maximum(np.abs(ref), 1e-3))))
+        worst = max(worst, abs(out[0] - row["chemical_power_W"]) / max(abs(row["chemical_power_W"]), 1.0),
+                    abs(out[1] - row["battery_power_W"]) / max(abs(row["battery_power_W"]), 1.0))
+        assert abs(out[5]) < 1e-3 * max(row["hvac_heat_W"], 1.0)  # the plant's air loop closes the problem's equality
+    return worst
+
+
+def test_the_problems_step_is_the_plants_step(params):
+    """Same state and actuators: the CasADi step and Plant.step agree to 1e-6 (relative), on a sinusoidal
+    and on a tabulated road, with the heater, the heat pump and regeneration in use."""
+    rng = np.random.default_rng(7)
+    amb = Sinusoid(270.0, 5.0, 600.0, -math.pi / 2)
+    assert _plant_and_step_agree(params, Sinusoid(0.0, -0.2, 4000.0), amb, rng) < 1e-6
+    x = np.linspace(0, 10000, 41)
+    table = Tabulated(x, 0.08 * np.sin(x / 900.0))
+    assert _plant_and_step_agree(params, table, constant(262.0), rng) < 1e-6
+
+
+def test_flat_road_optimum_is_the_constant_speed(params):
+    """No thermal requirement, a flat road, a start at the mean speed the deadline needs and that speed as
+    the lower bound: any speed above it would overshoot the distance, so the optimum holds it, with the road
+    load as force and heater and heat pump off; its terminal energy is the closed form (F v / eta + P_aux) T.
+    Without the lower bound it ends slower: the kinetic energy it gives back before the charger (coasting,
+    regeneration) saves at most that energy divided by the drivetrain's efficiency."""
+    T, v = 60.0, 25.0
+    sc = Scenario(grade=0.0, ambient_K=268.0, initial=initial_state(v, 0.2, 300.0, 295.0),
+                  destination_m=v * T - 1.0, deadline_s=T, battery_window_K=None, cabin_comfort_K=None,
+                  speed_min_mps=v, charge_on_arrival=False)
+    sol = solve_optimal(params, sc, objective="terminal", tol=1e-9)
+    speed = sol.states["speed_mps"]
+    assert np.max(np.abs(speed - v)) < 1e-3
+    force = resistive_force_N(params.vehicle, v, 0.0)
+    np.testing.assert_allclose(sol.wheel_force_N, force, rtol=1e-3)
+    assert np.all(sol.controls["heater_duty"] < 1e-6) and np.all(sol.controls["compressor_rpm"] < 0.01)
+    closed = (force * v / params.vehicle.drivetrain_efficiency + params.auxiliary.power_W) * T
+    assert sol.stats["terminal_J"] == pytest.approx(closed, rel=1e-4)
+    # the chemical energy adds the cells' Joule heat and the RC branch's charge: more, by a few per mille
+    assert sol.stats["terminal_J"] < sol.stats["chemical_J"] < 1.02 * sol.stats["terminal_J"]
+    free = solve_optimal(params, sc.replace(speed_min_mps=0.0), objective="terminal", tol=1e-9)
+    v_end = free.states["speed_mps"][-1]
+    assert v_end < v - 1.0
+    from aevtool.models.vehicle import kinetic_energy_J
+
+    given_back = kinetic_energy_J(params.vehicle, v) - kinetic_energy_J(params.vehicle, v_end)
+    saved = sol.stats["terminal_J"] - free.stats["terminal_J"]
+    # each joule of kinetic energy given back replaces at most 1 / eta joules of traction from the pack
+    assert 0.0 < saved < given_back / params.vehicle.drivetrain_efficiency
+
+
+def _random_scenario(rng, params) -> Scenario:
+    T = float(rng.uniform(120.0, 180.0))
+    v0 = float(rng.uniform(24.0, 28.0))
+    amb = float(rng.uniform(258.0, 275.0))
+    return Scenario(grade=Sinusoid(0.0, float(rng.uniform(0.0, 0.06)), float(rng.uniform(1500.0, 4000.0))),
+                    ambient_K=amb, initial=initial_state(v0, float(rng.uniform(0.18, 0.3)), float(rng.uniform(309.5, 311.5)),
+                                                         float(rng.uniform(292.0, 294.0))),
+                    destination_m=v0 * T * float(rng.uniform(0.97, 1.03)), deadline_s=T, warmup_s=30.0,
+                    speed_min_mps=15.0, speed_max_mps=35.0, charge_on_arrival=False)
+
+
+@pytest.fixture(scope="module")
+def random_runs(params):
+    rng = np.random.default_rng(2026)
+    runs = []
+    for _ in range(3):
+        sc = _random_scenario(rng, params)
+        results = {name: simulate(params, sc, make_strategy(name)) for name in CONTROLLERS}
+        results["optimal"] = simulate(params, sc, make_strategy("optimal", guess=results["distance-preheat"]))
+        runs.append((sc, results))
+    return runs
+
+
+def test_the_optimum_is_never_worse_than_a_strategy(random_runs):
+    """On random short trips (grade, ambient, SoC, deadline), the optimum's replay meets every requirement
+    and no strategy that meets them draws less chemical energy from the cells."""
+    for sc, results in random_runs:
+        opt = results["optimal"].summary
+        assert meets_requirements(opt), opt["notes"]
+        e_opt = opt["energy_J"]["chemical"]
+        for name in CONTROLLERS:
+            s = results[name].summary
+            if meets_requirements(s):
+                assert e_opt <= s["energy_J"]["chemical"] * (1 + 1e-4), (name, e_opt, s["energy_J"]["chemical"])
+
+
+def test_the_comfort_limit_holds_in_every_record(random_runs):
+    """No strategy's wheel force changes faster than Scenario.force_rate_max_Nps (the optimum and the MPC
+    plan for it; the simulator limits any command beyond it)."""
+    for sc, results in random_runs:
+        limit = sc.force_rate_max_Nps * 1.0
+        for name, r in results.items():
+            f = r.timeseries["propulsion_force_N"].to_numpy()[:-1]
+            assert np.max(np.abs(np.diff(f))) <= limit + 1e-6, name
+            assert {"chemical", "total"} <= set(r.summary["energy_J"])
+
+
+def test_the_simulator_limits_a_command_that_jumps(params):
+    """A strategy that asks for a step in force gets a ramp of rate x dt, and the steps are counted."""
+    from aevtool.sim.strategy import StrategyBase
+
+    class Jumpy(StrategyBase):
+        name = "jumpy"
+
+        def command(self, state):
+            f = 3000.0 if state.time_s >= 5 else 0.0
+            return Command(f, state.battery_temp_K, state.cabin_temp_K)
+
+    sc = Scenario(initial=initial_state(20.0, 0.5, 290.0, 290.0), max_time_s=20.0, battery_window_K=None,
+                  cabin_comfort_K=None, charge_on_arrival=False)
+    r = simulate(params, sc, Jumpy())
+    f = r.timeseries["propulsion_force_N"].to_numpy()[:-1]
+    np.testing.assert_allclose(f[5:12], [500, 1000, 1500, 2000, 2500, 3000, 3000])
+    assert r.events["force_rate_limited"] == 5
+
+
+def test_the_optimum_refuses_what_it_cannot_solve(params):
+    with pytest.raises(OptimalControlError, match="destination and a deadline"):
+        solve_optimal(params, Scenario())
+    with pytest.raises(ValueError, match="objective"):
+        solve_optimal(params, Scenario(destination_m=1000.0, deadline_s=50.0), objective="fastest")
