@@ -14,11 +14,13 @@ from .version import __version__
 def _case_study(args) -> int:
     from aevtool.control.registry import CONTROLLERS, STRATEGIES
     from aevtool.params import load_preset
-    from aevtool.studies.case_studies import study
+    from aevtool.studies.case_studies import preset_note, study
     from aevtool.studies.runner import print_table, run_comparison, run_one
 
     params = _charging_params(load_preset(args.preset), args)
     scenario, intro, headline = study(args.number, args.routes_dir, args.paper_window)
+    note = preset_note(params, scenario)
+    intro = intro + ("\n\n" + note if note else "")
     out = Path(args.out or f"out/case-study-{args.number}")
     title = f"Case study {args.number}"
     if args.strategy:

@@ -154,6 +154,9 @@ class BatteryParams(_Validated):
     r0_ohm: float = _p(0, 1, lo_open=True)
     r1_ohm: float = _p(0, 1)
     c1_F: float = _p(0, INF, lo_open=True)
+    r0_activation_K: float = _p(0, 2e4)
+    r1_activation_K: float = _p(0, 2e4)
+    resistance_ref_K: float = _p(200, 400)
     n_series: float = _p(1, 10000, whole=True)
     n_parallel: float = _p(1, 10000, whole=True)
     cell_v_min_V: float = _p(0, 10, lo_open=True)
@@ -367,14 +370,32 @@ def load_preset(name_or_path: str = "paper") -> Params:
     """
     path = Path(name_or_path)
     if path.suffix == ".toml" and path.exists():
-        return from_dict(tomllib.loads(path.read_text()), preset=path.stem)
+        return from_dict(_extended(tomllib.loads(path.read_text()), [str(path)]), preset=path.stem)
     names = available_presets()
     if name_or_path not in names:
         raise ParameterError(
             f"unknown preset {name_or_path!r}; available: {', '.join(names)} (or a path to a .toml file)"
         )
     text = (resources.files("aevtool") / "presets" / f"{name_or_path}.toml").read_text()
-    return from_dict(tomllib.loads(text), preset=name_or_path)
+    return from_dict(_extended(tomllib.loads(text), [name_or_path]), preset=name_or_path)
+
+
+def _extended(data: dict[str, Any], chain: list[str]) -> dict[str, Any]:
+    """A preset with ``extends = "NAME"``: the named preset, its sections updated by this one's."""
+    base = data.pop("extends", None)
+    if base is None:
+        return data
+    if base in chain:
+        raise ParameterError(f"preset {chain[-1]!r} extends {base!r}, which extends it back")
+    if base not in available_presets():
+        raise ParameterError(f"extends = {base!r}: no such preset; available: {', '.join(available_presets())}")
+    text = (resources.files("aevtool") / "presets" / f"{base}.toml").read_text()
+    merged = _extended(tomllib.loads(text), chain + [base])
+    for name, section in data.items():
+        if not isinstance(section, dict) or name not in merged:
+            raise ParameterError(f"unknown parameter section {name!r} in a preset that extends {base!r}")
+        merged[name] = {**merged[name], **section}
+    return merged
 
 
 def to_toml(params: Params) -> str:

@@ -1,5 +1,7 @@
 import math
 
+import numpy as np
+
 import pytest
 
 from aevtool.models.battery import Battery, PowerLimitError, load_ocv
@@ -86,3 +88,41 @@ def test_the_heater_is_a_resistor_on_the_pack_bus(bat):
 
 def test_joule_heat_is_the_resistors_dissipation(bat):
     assert bat.joule_heat_cell_W(0.05, 3.0) == pytest.approx(9 * bat.p.r0_ohm + 0.05**2 / bat.p.r1_ohm)
+
+
+def test_realistic_resistances_come_from_the_shipped_table():
+    """The realistic preset's Arrhenius thetas are the fit of aevtool/data/lgm50t_resistance.csv; the fit, in
+    temperature only, reproduces the table's R0 ratios to 10 % at SoC 0.5 and 0.8 and to 25 % at SoC 0.2
+    (where the cell's cold rise is smaller: the SoC dependence the preset leaves out); the paper preset
+    keeps R0 and R1 independent of temperature."""
+    from aevtool.models.battery import fitted_activations_K, load_resistance_table, r0_at_ohm
+    from aevtool.params import load_preset
+
+    real = load_preset("realistic").battery
+    th0, th1 = fitted_activations_K()
+    assert real.r0_activation_K == pytest.approx(th0, abs=0.1)
+    assert real.r1_activation_K == pytest.approx(th1, abs=0.1)
+    d = load_resistance_table()
+    ours = np.array([r0_at_ohm(real, t) / real.r0_ohm for t in d["temperature_K"]])
+    err = np.abs(ours / d["r0_ratio"].to_numpy() - 1.0)
+    soc = d["soc"].to_numpy()
+    assert err[soc >= 0.5].max() < 0.10
+    assert err[soc < 0.5].max() < 0.25
+    assert ours[d["temperature_K"].to_numpy() == 263.15].min() > 2.0   # the cold cell's resistance more than doubles
+    paper = load_preset("paper").battery
+    assert r0_at_ohm(paper, 253.15) == paper.r0_ohm
+
+
+def test_cold_cells_heat_more_and_sag_more_in_the_plant():
+    """The same current through a cold pack of the realistic preset: R0(T) raises the Joule heat and lowers
+    the terminal voltage by exactly the Arrhenius factor."""
+    from aevtool.models.battery import Battery, resistance_factor
+    from aevtool.params import load_preset
+
+    real = load_preset("realistic").battery
+    bat = Battery(real)
+    f = resistance_factor(real.r0_activation_K, 263.15, real.resistance_ref_K)
+    i = 3.0
+    assert bat.joule_heat_cell_W(0.0, i, 263.15) == pytest.approx(i * i * real.r0_ohm * f, rel=1e-12)
+    drop_cold = bat.ocv_V(0.5) - bat.terminal_V(0.5, 0.0, i, 263.15)
+    assert drop_cold == pytest.approx(i * real.r0_ohm * f, rel=1e-12)

@@ -153,7 +153,14 @@ def test_validate_writes_every_check_with_its_source(params, tmp_path, capsys):
     assert all(set(c) >= {"quantity", "reference", "source", "ours", "error", "tolerance", "verdict"} for c in checks)
     assert all(by[q]["verdict"] == "pass" for q in by if q.startswith("R134a"))
     assert by["pack temperature after 1200 s parked (300 K at 263 K ambient)"]["verdict"] == "pass"
-    assert by["cell resistance at 263 K against 298 K"]["verdict"] == "no reference"
+    # the paper preset's resistances do not follow temperature: against the LG M50T table they fail, and say why
+    r0_cold = by["cell R0 at 263.15 K over R0 at 298.15 K"]
+    assert r0_cold["verdict"] == "FAIL" and r0_cold["ours"] == 1.0 and "do not depend" in r0_cold["note"]
+    assert by["drive-cycle Wh/mi at 293 K and 266 K"]["verdict"] == "no reference"
+    from aevtool.params import load_preset
+    from aevtool.studies.validate import resistance_checks
+
+    assert all(c.verdict == "pass" for c in resistance_checks(load_preset("realistic")))
     import pandas as pd
 
     hp = pd.read_csv(tmp_path / "heat_pump_map.csv")

@@ -53,9 +53,14 @@ def _plant_and_step_agree(params, grade, ambient, rng, trials=40):
     return worst
 
 
-def test_the_problems_step_is_the_plants_step(params):
+@pytest.mark.parametrize("preset", ["paper", "realistic"])
+def test_the_problems_step_is_the_plants_step(preset):
     """Same state and actuators: the CasADi step and Plant.step agree to 1e-6 (relative), on a sinusoidal
-    and on a tabulated road, with the heater, the heat pump and regeneration in use."""
+    and on a tabulated road, with the heater, the heat pump and regeneration in use (and, in the realistic
+    preset, resistances that follow the cell temperature)."""
+    from aevtool.params import load_preset
+
+    params = load_preset(preset)
     rng = np.random.default_rng(7)
     amb = Sinusoid(270.0, 5.0, 600.0, -math.pi / 2)
     assert _plant_and_step_agree(params, Sinusoid(0.0, -0.2, 4000.0), amb, rng) < 1e-6

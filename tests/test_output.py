@@ -28,7 +28,7 @@ def test_contract_columns_are_the_documented_ones():
     assert [c for c in documented if c != "column"] == CONTRACT_COLUMNS
 
 
-def test_written_outputs_follow_the_contract(run, tmp_path):
+def test_written_outputs_follow_the_contract(run, params, tmp_path):
     run.write(tmp_path, "test")
     df = pd.read_csv(tmp_path / "timeseries.csv")
     assert list(df.columns[: len(CONTRACT_COLUMNS)]) == CONTRACT_COLUMNS
@@ -37,10 +37,14 @@ def test_written_outputs_follow_the_contract(run, tmp_path):
     for key in SUMMARY_KEYS:
         assert key in summary, key
     assert summary["schema"] == 1 and summary["command"] == "case-study 1"
-    assert set(summary["energy_J"]) == {"propulsion", "hvac", "heater", "auxiliary", "total", "chemical"}
-    # the cells give the terminal energy plus their Joule heat (and what the RC branch stores)
+    assert set(summary["energy_J"]) == {"propulsion", "hvac", "heater", "auxiliary", "total", "chemical", "joule"}
+    # the cells give the terminal energy plus their Joule heat and what the RC branch stores
     e = summary["energy_J"]
     assert e["chemical"] > e["total"] > 0
+    b = params.battery
+    ts = pd.read_csv(tmp_path / "timeseries.csv")
+    stored = b.n_cells * 0.5 * b.c1_F * (ts["vc_V"].iloc[-1] ** 2 - ts["vc_V"].iloc[0] ** 2)
+    assert e["chemical"] - e["total"] == pytest.approx(e["joule"] + stored, rel=1e-8)
     assert summary["parameters"]["vehicle"]["mass_kg"] == 1800.0
     assert (tmp_path / "report.md").read_text().startswith("# test")
     for fig in ("inputs", "temperatures", "power", "speed"):

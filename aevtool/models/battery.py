@@ -76,15 +76,92 @@ def cell_current_from_emf_A(emf_V, r0_ohm, cell_power_W, heater_S, sqrt=math.sqr
     return 2.0 * (heater_S * emf_V * emf_V + cell_power_W) / ((2.0 * k - 1.0) * emf_V + sqrt(disc))
 
 
-class Battery:
-    """Cell-level equations plus the pack's topology; stateless (the state lives in the plant)."""
+def resistance_factor(activation_K: float, temp_K, ref_K: float, exp=None):
+    """Arrhenius factor of a cell resistance, exp(theta (1/T - 1/T_ref)) (theta = E_a / R_gas, K): 1 at
+    the reference temperature, rising as the cell cools.
 
-    def __init__(self, p: BatteryParams):
+    Parameters
+    ----------
+    activation_K : float
+        theta, K (0: no temperature dependence).
+    temp_K : float
+        Cell temperature, K (symbolic values with their `exp`).
+    ref_K : float
+        Temperature the resistance is given at, K.
+    exp : callable, optional
+        Exponential for the argument type (default: math.exp for a number, numpy.exp for an array).
+    """
+    if activation_K == 0.0:
+        return 1.0
+    if exp is None:
+        exp = np.exp if np.ndim(temp_K) else math.exp
+    return exp(activation_K * (1.0 / temp_K - 1.0 / ref_K))
+
+
+def r0_at_ohm(p: BatteryParams, temp_K=None, exp=None):
+    """Series resistance R0 in ohm at a cell temperature in K: battery.r0_ohm x the Arrhenius factor
+    (the reference value without a temperature).
+
+    Parameters
+    ----------
+    p : BatteryParams
+        The battery's parameters.
+    temp_K : float, optional
+        Cell temperature, K.
+    exp : callable, optional
+        Exponential for the argument type (see :func:`resistance_factor`).
+    """
+    if temp_K is None:
+        return p.r0_ohm
+    return p.r0_ohm * resistance_factor(p.r0_activation_K, temp_K, p.resistance_ref_K, exp)
+
+
+def r1_at_ohm(p: BatteryParams, temp_K=None, exp=None):
+    """RC-branch resistance R1 in ohm at a cell temperature in K (see :func:`r0_at_ohm`).
+
+    Parameters
+    ----------
+    p : BatteryParams
+        The battery's parameters.
+    temp_K : float, optional
+        Cell temperature, K.
+    exp : callable, optional
+        Exponential for the argument type (see :func:`resistance_factor`).
+    """
+    if temp_K is None:
+        return p.r1_ohm
+    return p.r1_ohm * resistance_factor(p.r1_activation_K, temp_K, p.resistance_ref_K, exp)
+
+
+class Battery:
+    """Cell-level equations plus the pack's topology; stateless (the state lives in the plant).
+
+    R0 and R1 follow the cell temperature by :func:`resistance_factor` (``battery.r0_activation_K``,
+    ``r1_activation_K``; 0 in the paper preset); a method given no temperature uses the reference values.
+
+    Parameters
+    ----------
+    p : BatteryParams
+        The battery's parameters.
+    exp : callable, optional
+        Exponential used for the resistances' temperature factor (``casadi.exp`` for symbolic use).
+    """
+
+    def __init__(self, p: BatteryParams, exp=None):
         self.p = p
         self.ocv = load_ocv(p.ocv_table)
         self.n_cells = p.n_cells
         self.tau_s = p.r1_ohm * p.c1_F
+        self._exp = exp
         self._ocv_table = Tabulated(self.ocv.soc, self.ocv.ocv_V)
+
+    def r0_ohm(self, temp_K=None):
+        """Series resistance R0 in ohm at a cell temperature in K (the reference value without one)."""
+        return r0_at_ohm(self.p, temp_K, self._exp)
+
+    def r1_ohm(self, temp_K=None):
+        """RC-branch resistance R1 in ohm at a cell temperature in K (the reference value without one)."""
+        return r1_at_ohm(self.p, temp_K, self._exp)
 
     def ocv_V(self, soc):
         """Cell OCV in V at a state of charge (scalar or array): linear interpolation of the measured
@@ -98,23 +175,25 @@ class Battery:
         """Charge of the full pack, Q n_p in A s."""
         return self.p.capacity_As * self.p.n_parallel
 
-    def max_cell_power_W(self, soc: float, vc_V: float) -> float:
+    def max_cell_power_W(self, soc: float, vc_V: float, temp_K: float | None = None) -> float:
         """Largest power in W a cell can deliver without its terminal falling below cell_v_min_V: the
         vertex of P = (E - I R0) I (E = OCV - V_c) where the matched load's E / 2 lies above the floor,
         else the power at the floor, V_min (E - V_min) / R0."""
         e = self.ocv_V(soc) - vc_V
         v_min = self.p.cell_v_min_V
+        r0 = self.r0_ohm(temp_K)
         if e / 2.0 >= v_min:
-            return e * e / (4.0 * self.p.r0_ohm)
-        return max(v_min * (e - v_min) / self.p.r0_ohm, 0.0)
+            return e * e / (4.0 * r0)
+        return max(v_min * (e - v_min) / r0, 0.0)
 
-    def cell_current_A(self, soc: float, vc_V: float, cell_power_W: float, heater_S: float = 0.0) -> float:
+    def cell_current_A(self, soc: float, vc_V: float, cell_power_W: float, heater_S: float = 0.0,
+                       temp_K: float | None = None) -> float:
         """The cell current in A for a load of `cell_power_W` W plus the pack heater as a conductance
         `heater_S` in S per cell (its current g V_t): the root on the stable, low-current branch of
         I = P / V_t + g V_t with V_t = OCV - V_c - I R0, i.e. (1 + R0 g) V_t^2 - e V_t + R0 P = 0.
         Raises :class:`PowerLimitError` beyond the maximum."""
         e = self.ocv_V(soc) - vc_V
-        r0 = self.p.r0_ohm
+        r0 = self.r0_ohm(temp_K)
         k = 1.0 + r0 * heater_S
         if e * e - 4.0 * k * r0 * cell_power_W < 0.0:
             raise PowerLimitError(
@@ -123,21 +202,22 @@ class Battery:
             )
         return cell_current_from_emf_A(e, r0, cell_power_W, heater_S)
 
-    def terminal_V(self, soc: float, vc_V: float, cell_current_A: float) -> float:
-        return self.ocv_V(soc) - vc_V - cell_current_A * self.p.r0_ohm
+    def terminal_V(self, soc: float, vc_V: float, cell_current_A: float, temp_K: float | None = None) -> float:
+        """Cell terminal voltage OCV - V_c - I R0 (eq. 9-10) in V, R0 at `temp_K` (K)."""
+        return self.ocv_V(soc) - vc_V - cell_current_A * self.r0_ohm(temp_K)
 
-    def joule_heat_cell_W(self, vc_V, cell_current_A):
-        """Heat released in the cell's two resistors, I^2 R0 + V_c^2 / R1, in W."""
-        return cell_current_A * cell_current_A * self.p.r0_ohm + vc_V * vc_V / self.p.r1_ohm
+    def joule_heat_cell_W(self, vc_V, cell_current_A, temp_K=None):
+        """Heat released in the cell's two resistors, I^2 R0 + V_c^2 / R1, in W (at `temp_K`, K)."""
+        return cell_current_A * cell_current_A * self.r0_ohm(temp_K) + vc_V * vc_V / self.r1_ohm(temp_K)
 
-    def steady_joule_heat_cell_W(self, cell_current_A):
+    def steady_joule_heat_cell_W(self, cell_current_A, temp_K=None):
         """Joule heat in W at a held current with the RC branch settled (V_c = I R1): I^2 (R0 + R1)."""
-        return self.joule_heat_cell_W(cell_current_A * self.p.r1_ohm, cell_current_A)
+        return self.joule_heat_cell_W(cell_current_A * self.r1_ohm(temp_K), cell_current_A, temp_K)
 
-    def electrical_derivatives(self, vc_V: float, cell_current_A: float) -> tuple[float, float]:
-        """(dSoC/dt, dV_c/dt) of eq. (8)."""
+    def electrical_derivatives(self, vc_V: float, cell_current_A: float, temp_K: float | None = None) -> tuple[float, float]:
+        """(dSoC/dt, dV_c/dt) of eq. (8), R1 at `temp_K` (K; C1 held)."""
         p = self.p
-        return -cell_current_A / p.capacity_As, -vc_V / self.tau_s + cell_current_A / p.c1_F
+        return -cell_current_A / p.capacity_As, -vc_V / (self.r1_ohm(temp_K) * p.c1_F) + cell_current_A / p.c1_F
 
     def thermal_derivative_Kps(self, temp_K: float, ambient_K: float, joule_cell_W: float,
                                heater_pack_W: float) -> float:
@@ -179,6 +259,51 @@ class Battery:
     def pack_ocv_V(self, soc):
         """Pack open-circuit voltage in V at a state of charge."""
         return self.ocv_V(soc) * self.p.n_series
+
+
+RESISTANCE_TABLE = "lgm50t_resistance.csv"
+FIT_R1_MAX_OHM = 0.5   # pulse fits whose R1 ran to its bound (diffusion-limited, cold and empty) are not used
+
+
+def load_resistance_table(table: str = RESISTANCE_TABLE):
+    """The cell-resistance table shipped in ``aevtool/data`` (columns temperature_K, soc, r0_ohm, r1_ohm, c1_F,
+    r0_ratio, r1_ratio; source in aevtool/data/SOURCES.md), as a pandas DataFrame.
+
+    Parameters
+    ----------
+    table : str
+        File name in ``aevtool/data``.
+    """
+    import pandas as pd
+
+    path = resources.files("aevtool") / "data" / table
+    with path.open() as f:
+        return pd.read_csv(f, comment="#")
+
+
+def arrhenius_activation_K(temp_K, ratio, ref_K: float = 298.15) -> float:
+    """Least-squares theta (K) of ratio = exp(theta (1/T - 1/T_ref)) through the reference point.
+
+    Parameters
+    ----------
+    temp_K : array_like
+        Temperatures, K.
+    ratio : array_like
+        Resistance over its value at `ref_K`, at each temperature.
+    ref_K : float
+        Reference temperature, K.
+    """
+    x = 1.0 / np.asarray(temp_K, float) - 1.0 / ref_K
+    y = np.log(np.asarray(ratio, float))
+    return float(np.sum(x * y) / np.sum(x * x))
+
+
+def fitted_activations_K(table: str = RESISTANCE_TABLE) -> tuple[float, float]:
+    """(theta_R0, theta_R1) in K fitted to the shipped table (every SoC; R1 where its fit is resolved)."""
+    d = load_resistance_table(table)
+    ok = d["r1_ohm"] < FIT_R1_MAX_OHM
+    return (arrhenius_activation_K(d["temperature_K"], d["r0_ratio"]),
+            arrhenius_activation_K(d["temperature_K"][ok], d["r1_ratio"][ok]))
 
 
 # ---- closed forms of the lumped pack (eq. 11 summed over the cells, heater at a held power) ----------------------

@@ -85,7 +85,7 @@ def charge(params: Params, state: PlantState, ambient_K: float, target_soc: floa
         if limit == "voltage" and i < c.cutoff_current_A:
             stop = "constant-voltage phase ended (cut-off current)"
             break
-        dc_W = n * cell_power_for_current_W(b, emf, i) + other
+        dc_W = n * cell_power_for_current_W(b, emf, i, s.battery_temp_K) + other
         cmd = Command(0.0, battery_setpoint_for_current_K(params.controllers, s.battery_temp_K,
                                                           bat.heater_current_for_power_A(heater_W, v_bus)),
                       s.cabin_temp_K, dc_W)

@@ -161,7 +161,8 @@ class Plant:
             return 0.0, math.nan, math.inf  # off: no solve needed
         g = 0.0
         for _ in range(HEATER_DUTY_ITERATIONS):
-            v_pack = bat.pack_voltage_V(bat.terminal_V(s.soc, s.vc_V, bat.cell_current_A(s.soc, s.vc_V, other_cell_W, g)))
+            tb = s.battery_temp_K
+            v_pack = bat.pack_voltage_V(bat.terminal_V(s.soc, s.vc_V, bat.cell_current_A(s.soc, s.vc_V, other_cell_W, g, tb), tb))
             limit_A = bat.heater_current_limit_A(v_pack)
             g = bat.heater_conductance_S(min(heater_A, limit_A), v_pack)
         return g, v_pack, limit_A
@@ -226,11 +227,11 @@ class Plant:
             x, v, soc, vc, tb, tc, ti = y
             v = max(v, 0.0)
             prop_W = propulsion_power_W(p.vehicle, motor_N, v)
-            i_cell = bat.cell_current_A(soc, vc, (prop_W + fixed_W) / n_cells, g)
-            v_cell = bat.terminal_V(soc, vc, i_cell)
+            i_cell = bat.cell_current_A(soc, vc, (prop_W + fixed_W) / n_cells, g, tb)
+            v_cell = bat.terminal_V(soc, vc, i_cell, tb)
             heater_W = g * v_cell * v_cell * n_cells
-            dsoc, dvc = bat.electrical_derivatives(vc, i_cell)
-            joule = bat.joule_heat_cell_W(vc, i_cell)
+            dsoc, dvc = bat.electrical_derivatives(vc, i_cell, tb)
+            joule = bat.joule_heat_cell_W(vc, i_cell, tb)
             amb = ambient_K(t)
             dtc, dti = cabin_derivatives_Kps(p.cabin, tc, ti, hvac.air_in_K, amb)
             dy = (v, acceleration_mps2(p.vehicle, wheel_N, v, grade(x)), dsoc, dvc,
@@ -240,7 +241,7 @@ class Plant:
             return dy, out
 
         y0 = s.as_tuple()
-        max_cell_W = bat.max_cell_power_W(s.soc, s.vc_V) * PACK_POWER_HEADROOM
+        max_cell_W = bat.max_cell_power_W(s.soc, s.vc_V, s.battery_temp_K) * PACK_POWER_HEADROOM
         demand0 = other0 + (g * (v_pack / p.battery.n_series) ** 2 if g > 0.0 else 0.0)  # per cell, the heater included
         if demand0 > max_cell_W:
             raise PowerLimitError(f"pack power demand {demand0 * n_cells / 1e3:.1f} kW exceeds what the pack "
@@ -252,7 +253,7 @@ class Plant:
             y1[1] = 0.0
         new = PlantState(t0 + dt, *y1)
 
-        v_cell0 = bat.terminal_V(s.soc, s.vc_V, o1[1])
+        v_cell0 = bat.terminal_V(s.soc, s.vc_V, o1[1], s.battery_temp_K)
         if v_cell0 < p.battery.cell_v_min_V:
             events.append("cell_undervoltage")
         if v_cell0 > p.battery.cell_v_max_V:

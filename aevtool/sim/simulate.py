@@ -244,6 +244,7 @@ def energies_J(df: pd.DataFrame, dt: float) -> dict[str, float]:
     e["total"] = float(steps["battery_power_W"].sum() * dt)
     # what the cells give (OCV x current): the terminal energy plus their Joule heat and the RC branch's change
     e["chemical"] = float(steps["chemical_power_W"].sum() * dt)
+    e["joule"] = float(steps["joule_heat_W"].sum() * dt)
     return e
 
 

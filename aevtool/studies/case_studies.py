@@ -87,6 +87,33 @@ def _band(band) -> str:
     return f"{band[0]:.2f}-{band[1]:.2f} K"
 
 
+def preset_note(params: Params, sc: Scenario) -> str:
+    """What the preset changes against the paper's physics, computed from its values (empty for `paper`).
+
+    Parameters
+    ----------
+    params : Params
+        Parameter set.
+    sc : Scenario
+        The trip (its start and battery window).
+    """
+    from ..models.battery import r0_at_ohm, r1_at_ohm
+
+    b = params.battery
+    if not (b.r0_activation_K or b.r1_activation_K):
+        return ""
+    t0 = sc.initial.battery_temp_K
+    parts = [f"Preset `{params.preset}`: the cells' R0 and R1 follow their temperature (Arrhenius, theta "
+             f"{b.r0_activation_K:.0f} K and {b.r1_activation_K:.0f} K; docs/parameters.md). At the start's {t0:.2f} K "
+             f"they are {r0_at_ohm(b, t0) / b.r0_ohm:.2f} and {r1_at_ohm(b, t0) / b.r1_ohm:.2f} times their "
+             f"{b.resistance_ref_K:.2f} K values"]
+    if sc.battery_window_K:
+        lo = sc.battery_window_K[0]
+        parts.append(f", in the battery window ({lo:.2f} K) {r0_at_ohm(b, lo) / b.r0_ohm:.2f} and "
+                     f"{r1_at_ohm(b, lo) / b.r1_ohm:.2f}")
+    return "".join(parts) + "; every strategy's Joule heat is in its report."
+
+
 def case_1_intro(sc: Scenario) -> str:
     """The scenario of case study 1 in words, from the scenario itself."""
     g_lo, g_hi = _grade_range(sc)

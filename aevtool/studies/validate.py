@@ -118,9 +118,28 @@ def battery_checks(params: Params) -> list[Check]:
     out.append(Check("pack temperature after 1200 s parked (300 K at 263 K ambient)", closed,
                      "closed form of eq. (11) with the preset's C and UA", s.battery_temp_K, "K", 0.01, absolute=True,
                      note=f"time constant C/UA = {params.battery.heat_capacity_pack_JpK / params.battery.ua_pack_WpK:.0f} s"))
-    out.append(Check("cell resistance at 263 K against 298 K", None, "no published measurement of a comparable NMC 21700 "
-                     "with a licence to ship is at hand", params.battery.r0_ohm / params.battery.r0_ohm, "-", None,
-                     note="R0 and R1 do not depend on temperature in this preset"))
+    out += resistance_checks(params)
+    return out
+
+
+def resistance_checks(params: Params) -> list[Check]:
+    """R0 and R1 against temperature, as ratios to the reference temperature, against the LG M50T's pulse
+    resistances (the table's mean over its SoCs at each temperature)."""
+    from ..models.battery import FIT_R1_MAX_OHM, load_resistance_table, r0_at_ohm, r1_at_ohm
+
+    b = params.battery
+    d = load_resistance_table()
+    src = ("LG INR21700-M50T, 30 s 1C pulses of its DFN model with the measured parameters of O'Regan et al. 2022 "
+           "(aevtool/data/SOURCES.md)")
+    note = "" if b.r0_activation_K or b.r1_activation_K else "R0 and R1 do not depend on temperature in this preset"
+    out = []
+    for t in (253.15, 263.15, 273.15, 313.15):
+        rows = d[d["temperature_K"].round(2) == t]
+        out.append(Check(f"cell R0 at {t:.2f} K over R0 at {b.resistance_ref_K:.2f} K", float(rows["r0_ratio"].mean()), src,
+                         r0_at_ohm(b, t) / b.r0_ohm, "-", 0.15, note=note))
+        ok = rows[rows["r1_ohm"] < FIT_R1_MAX_OHM]
+        out.append(Check(f"cell R1 at {t:.2f} K over R1 at {b.resistance_ref_K:.2f} K", float(ok["r1_ratio"].mean()), src,
+                         r1_at_ohm(b, t) / b.r1_ohm, "-", 0.25, note=note or "mean over the SoCs whose pulse fit resolves R1"))
     return out
 
 
@@ -159,6 +178,7 @@ def maps(params: Params, out: Path) -> list[Path]:
     """heat_pump_map.csv and battery_map.csv."""
     import pandas as pd
 
+    from ..models.battery import r0_at_ohm, r1_at_ohm
     from ..models.cabin import air_stream_WpK
     from ..models.heat_pump import HeatPump
     from ..models.refrigerant import coolprop_backend
@@ -177,11 +197,39 @@ def maps(params: Params, out: Path) -> list[Path]:
                          "suction_pressure_Pa": cp.saturation_pressure_Pa(amb - h.evaporator_approach_K)})
     hp_df = pd.DataFrame(rows)
     b = params.battery
-    bat_df = pd.DataFrame([{"temperature_K": t, "soc": s, "r0_ohm": b.r0_ohm, "r1_ohm": b.r1_ohm, "c1_F": b.c1_F}
+    bat_df = pd.DataFrame([{"temperature_K": t, "soc": s, "r0_ohm": r0_at_ohm(b, t), "r1_ohm": r1_at_ohm(b, t), "c1_F": b.c1_F}
                            for t in (253.15, 263.15, 273.15, 298.15, 318.15) for s in (0.1, 0.5, 0.9)])
     atomic_write(out / "heat_pump_map.csv", lambda p: hp_df.to_csv(p, index=False, float_format="%.8g"))
     atomic_write(out / "battery_map.csv", lambda p: bat_df.to_csv(p, index=False, float_format="%.8g"))
     return [out / "heat_pump_map.csv", out / "battery_map.csv"]
+
+
+def resistance_figure(params: Params):
+    """R0 and R1 over their reference values against temperature: the preset's law and the source table."""
+    from ..models.battery import FIT_R1_MAX_OHM, load_resistance_table, r0_at_ohm, r1_at_ohm
+
+    b = params.battery
+    d = load_resistance_table()
+
+    def draw(plt):
+        fig, a = plt.subplots(figsize=(7, 4))
+        t = np.linspace(250.0, 318.0, 100)
+        a.plot(t - 273.15, [r0_at_ohm(b, x) / b.r0_ohm for x in t], "-", color="tab:blue", label=f"R0, preset {params.preset}")
+        a.plot(t - 273.15, [r1_at_ohm(b, x) / b.r1_ohm for x in t], "-", color="tab:orange", label=f"R1, preset {params.preset}")
+        for soc, marker in zip(sorted(d["soc"].unique()), "o^s"):
+            rows = d[d["soc"] == soc]
+            ok = rows[rows["r1_ohm"] < FIT_R1_MAX_OHM]
+            a.plot(rows["temperature_K"] - 273.15, rows["r0_ratio"], marker, color="tab:blue", mfc="none",
+                   label=f"R0, LG M50T at SoC {soc:g}")
+            a.plot(ok["temperature_K"] - 273.15, ok["r1_ratio"], marker, color="tab:orange", mfc="none",
+                   label=f"R1, LG M50T at SoC {soc:g}")
+        a.set_xlabel("cell temperature [C]")
+        a.set_ylabel(f"resistance / value at {b.resistance_ref_K - 273.15:.0f} C")
+        a.set_yscale("log")
+        a.legend(fontsize=7, ncol=2)
+        return fig
+
+    return draw
 
 
 def run_validate(params: Params, out: Path) -> list[Check]:
@@ -205,6 +253,7 @@ def run_validate(params: Params, out: Path) -> list[Check]:
         return fig
 
     atomic_write(out / "figures" / "cop.png", figure_saver(cop_figure))
+    atomic_write(out / "figures" / "resistance.png", figure_saver(resistance_figure(params)))
     rows = [[c.quantity, "n/a" if c.reference is None else f"{c.reference:.6g} {c.unit}",
              "n/a" if c.ours is None else f"{c.ours:.6g} {c.unit}",
              "n/a" if c.error is None else (f"{c.error:+.3g}" if c.absolute else f"{100 * c.error:+.2f} %"),
@@ -216,9 +265,11 @@ def run_validate(params: Params, out: Path) -> list[Check]:
                       f"{sum(c.verdict == 'no reference' for c in checks)} without a reference at hand.", "",
                       table(["quantity", "reference", "aevtool", "error", "tolerance", "verdict", "source"], rows), "",
                       "![Heating COP against ambient](figures/cop.png)", "",
+                      "![Cell resistance against temperature](figures/resistance.png)", "",
                       "Maps: `heat_pump_map.csv` (the heat pump with fresh air at each ambient and speed), "
                       "`battery_map.csv` (the cell's ECM by temperature and SoC).", ""])
     atomic_write_text(out / "report.md", text)
     atomic_write_text(out / "validation.json", json.dumps(jsonable([c.as_dict() for c in checks]), indent=2) + "\n")
-    record_outputs(out, files + [out / "figures" / "cop.png", out / "report.md", out / "validation.json"])
+    record_outputs(out, files + [out / "figures" / "cop.png", out / "figures" / "resistance.png", out / "report.md",
+                                 out / "validation.json"])
     return checks

@@ -54,6 +54,9 @@ class Horizon:
         The plan's SoC at each interval's start (the present SoC before the first plan has one) (n).
     i_cell_A : ndarray
         The plan's cell current at each interval's start, A (n).
+    battery_temp_K : ndarray
+        The plan's battery temperature at each interval's start, K (n; the present one before the first
+        plan has one): the cell resistances' temperature.
     plan : dict
         The previous plan (node arrays by name) that the linearisation follows.
     """
@@ -66,6 +69,7 @@ class Horizon:
     e_mid_J: np.ndarray
     soc: np.ndarray
     i_cell_A: np.ndarray
+    battery_temp_K: np.ndarray
     plan: dict
 
     @property
@@ -99,7 +103,8 @@ def horizon(params: Params, scenario: Scenario, state: PlantState, x: np.ndarray
     starts = x[:-1]
     soc = np.interp(starts, plan["x"], plan["soc"]) if "soc" in plan else np.full(len(dx), state.soc)
     i_cell = np.interp(starts, plan["x"], plan["i_cell_A"])
-    return Horizon(x, dx, dt, t_nodes, ambient, e_mid, soc, i_cell, plan)
+    tb = np.interp(starts, plan["x"], plan["tb_K"]) if "tb_K" in plan else np.full(len(dx), state.battery_temp_K)
+    return Horizon(x, dx, dt, t_nodes, ambient, e_mid, soc, i_cell, tb, plan)
 
 
 def _held_input_step(heat_capacity_JpK: float, conductance_WpK: float, dt: np.ndarray):
@@ -136,12 +141,13 @@ def vehicle_values(params: Params, scenario: Scenario, state: PlantState, h: Hor
 
 def plan_joule_pack_W(battery: Battery, h: Horizon) -> np.ndarray:
     """The pack's Joule heat along the previous plan, W (its current held, the RC branch settled)."""
-    return battery.n_cells * battery.steady_joule_heat_cell_W(h.i_cell_A)
+    return battery.n_cells * battery.steady_joule_heat_cell_W(h.i_cell_A, h.battery_temp_K)
 
 
 def plan_pack_voltage_V(battery: Battery, h: Horizon, cell_ocv_V: np.ndarray) -> np.ndarray:
     """The pack's terminal voltage along the previous plan, V: OCV - (R0 + R1) I at its current."""
-    return battery.pack_voltage_V(cell_ocv_V - (battery.p.r0_ohm + battery.p.r1_ohm) * h.i_cell_A)
+    r = battery.r0_ohm(h.battery_temp_K) + battery.r1_ohm(h.battery_temp_K)
+    return battery.pack_voltage_V(cell_ocv_V - r * h.i_cell_A)
 
 
 def battery_thermal_values(params: Params, battery: Battery, state: PlantState, h: Horizon,
@@ -219,7 +225,7 @@ def chemical_per_terminal(battery: Battery, h: Horizon, cell_ocv_V: np.ndarray) 
     """The cells' chemical energy per unit of terminal energy at the margin, along the previous plan:
     d(OCV I)/dP with P = (OCV - I (R0 + R1)) I (eq. 9-10, the RC branch settled), OCV / (OCV - 2 I (R0 + R1)).
     Above 1 by the Joule loss that one more kW of load costs at the plan's current."""
-    r = battery.p.r0_ohm + battery.p.r1_ohm
+    r = battery.r0_ohm(h.battery_temp_K) + battery.r1_ohm(h.battery_temp_K)
     return cell_ocv_V / np.maximum(cell_ocv_V - 2.0 * h.i_cell_A * r, 0.5 * cell_ocv_V)
 
 

@@ -279,7 +279,7 @@ class MPCStrategy(StrategyBase):
     def _pack_voltage_now_V(self, s: PlantState) -> float:
         """The pack's terminal voltage at `s` under the plan's first current, V (the heater's voltage)."""
         b = self.battery
-        return float(b.pack_voltage_V(b.terminal_V(s.soc, s.vc_V, self.plan["i_cell_A"][0])))
+        return float(b.pack_voltage_V(b.terminal_V(s.soc, s.vc_V, self.plan["i_cell_A"][0], s.battery_temp_K)))
 
     def solver_stats(self) -> dict:
         ms = np.array(self.solve_ms) if self.solve_ms else np.array([math.nan])

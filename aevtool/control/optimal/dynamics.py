@@ -138,7 +138,7 @@ class StepModel:
 
         self.params, self.dt = params, dt
         p = params
-        bat = Battery(p.battery)
+        bat = Battery(p.battery, exp=ca.exp)
         self.battery = bat
         fit = surrogate_backend(p.hvac.refrigerant, p.hvac.superheat_K, p.hvac.subcooling_K)
         self.air_in_max_K = fit.fit_max_condensing_K - p.hvac.condenser_approach_K
@@ -171,11 +171,12 @@ class StepModel:
             x, v, soc, vc, tb, tc, ti = yy
             v = ca.fmax(v, 0.0)
             e = ocv_V(soc) - vc
-            i_cell = cell_current_from_emf_A(e, b.r0_ohm, (prop_W(v) + fixed_W) / n_cells, g, sqrt=ca.sqrt)
-            v_cell = e - i_cell * b.r0_ohm
+            r0 = bat.r0_ohm(tb)
+            i_cell = cell_current_from_emf_A(e, r0, (prop_W(v) + fixed_W) / n_cells, g, sqrt=ca.sqrt)
+            v_cell = e - i_cell * r0
             heater_W = g * v_cell * v_cell * n_cells
-            dsoc, dvc = bat.electrical_derivatives(vc, i_cell)
-            joule = bat.joule_heat_cell_W(vc, i_cell)
+            dsoc, dvc = bat.electrical_derivatives(vc, i_cell, tb)
+            joule = bat.joule_heat_cell_W(vc, i_cell, tb)
             a = ambient_at[t]
             dtc, dti = cabin_derivatives_Kps(p.cabin, tc, ti, air_in, a)
             dv = (wheel - resistive_force_N(veh, v, profile_expr(grade, x))) / veh.mass_kg
@@ -185,10 +186,11 @@ class StepModel:
         y1, mean, _ = rk4_step(deriv, 0.0, [y[i] for i in range(len(STATES))], dt)
         e0 = ocv_V(soc0) - vc0
         other0 = (prop_W(ca.fmax(v0, 0.0)) + fixed_W) / n_cells
-        i0 = cell_current_from_emf_A(e0, b.r0_ohm, other0, g, sqrt=ca.sqrt)
-        v_cell0 = e0 - i0 * b.r0_ohm
+        r0_start = bat.r0_ohm(tb0)
+        i0 = cell_current_from_emf_A(e0, r0_start, other0, g, sqrt=ca.sqrt)
+        v_cell0 = e0 - i0 * r0_start
         v_min = b.cell_v_min_V
-        max_cell_W = ca.if_else(e0 / 2.0 >= v_min, e0 * e0 / (4.0 * b.r0_ohm), v_min * (e0 - v_min) / b.r0_ohm)
+        max_cell_W = ca.if_else(e0 / 2.0 >= v_min, e0 * e0 / (4.0 * r0_start), v_min * (e0 - v_min) / r0_start)
         out = ca.vertcat(mean[0], mean[1], other0 + g * v_cell0 * v_cell0, max_cell_W * PACK_POWER_HEADROOM,
                          g * v_cell0 * b.n_parallel, rpm * heat_per_rpm - flow * (air_in - entry), entry, mean[2])
         self.fn = ca.Function("plant_step", [y, u, amb], [ca.vertcat(*y1), out], ["y", "u", "ambient"],
