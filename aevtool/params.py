@@ -133,6 +133,8 @@ class HVACParams(_Validated):
     condenser_approach_K: float = _p(0, 30)
     subcooling_K: float = _p(0, 30)
     max_rpm: float = _p(0, 20000, lo_open=True)
+    min_rpm: float = _p(0, 20000)
+    ptc_max_power_W: float = _p(0, 2e4)
     model: str
 
     def _check(self) -> None:
@@ -141,6 +143,8 @@ class HVACParams(_Validated):
                 f"hvac.refrigerant = {self.refrigerant!r} is not supported; "
                 f"choose one of {', '.join(KNOWN_REFRIGERANTS)}"
             )
+        if self.min_rpm >= self.max_rpm:
+            raise ParameterError(f"hvac.min_rpm = {self.min_rpm} must be below hvac.max_rpm = {self.max_rpm}")
         if self.model not in ("surrogate", "coolprop"):
             raise ParameterError(f"hvac.model = {self.model!r}; choose 'surrogate' or 'coolprop'")
 

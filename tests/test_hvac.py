@@ -138,3 +138,14 @@ def test_the_speed_for_a_heat_delivers_it(params):
     for amb in (263.0, 275.0, 283.0):
         rpm = hp.rpm_for_heat(6500.0, amb, amb, flow)
         assert hp.operate(rpm, amb, amb, flow).heat_W == pytest.approx(6500.0, rel=1e-6)
+
+
+def test_normal_boiling_points_are_coolprops():
+    """The table that flags sub-atmospheric suction holds CoolProp's saturation temperature at 101.325 kPa."""
+    import CoolProp.CoolProp as CP
+
+    from aevtool.models.refrigerant import NORMAL_BOILING_K
+
+    for fluid, t in NORMAL_BOILING_K.items():
+        if fluid != "R744":
+            assert CP.PropsSI("T", "P", 101325.0, "Q", 0, fluid) == pytest.approx(t, abs=0.01), fluid

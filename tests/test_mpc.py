@@ -96,9 +96,12 @@ def test_known_optimum_on_a_flat_road(params):
 
 
 def test_fast_path_matches_cvxpy_and_an_interior_point_solve(params):
-    """The compiled OSQP path, CVXPY's own OSQP solve and CLARABEL on the same QP."""
+    """The compiled OSQP path, CVXPY's own OSQP solve and CLARABEL on the same QP. OSQP runs at eps 1e-6
+    with polishing here: at its working tolerance (1e-3) the first intervals' forces, which move the
+    objective by less than that, are resolved only to ~0.1 kN, and the comparison would test OSQP's
+    tolerance instead of the QP."""
     sc = case_study_1()
-    mpc = MPCStrategy()
+    mpc = MPCStrategy(solver_options={"eps_abs": 1e-6, "eps_rel": 1e-6, "max_iter": 200000, "polishing": True})
     mpc.reset(params, sc, 1.0)
     s = sc.initial
     values, _ = mpc.qp_parameters(s)
@@ -108,17 +111,14 @@ def test_fast_path_matches_cvxpy_and_an_interior_point_solve(params):
     ref_value = mpc.qp.value
     status_ip, ip, _ = mpc.qp.solve_reference(values, "CLARABEL", {})
     assert status == status_ref == status_ip == "optimal"
-    assert fast_value == pytest.approx(ip_value := mpc.qp.value, rel=5e-3)
-    assert ref_value == pytest.approx(ip_value, rel=5e-3)
-    # the applied decisions (first interval) agree: the force with CVXPY's own OSQP solve (the same
-    # algorithm); against the interior point the force is left out, because the first intervals' forces
-    # move the objective by less than OSQP's tolerance (eps 1e-3) resolves (60-140 N at the start)
-    assert fast["Fm"][0] == pytest.approx(ref["Fm"][0], abs=0.05)
-    for k, scale in (("Ph", 0.5), ("Q", 0.1)):
-        assert fast[k][0] == pytest.approx(ip[k][0], abs=scale), k
-    # the planned arrival temperature: OSQP at eps 1e-3 resolves the soft window to ~0.05 K at the trip's
-    # start (the closed loop replans to the end, where it arrives inside the margin)
-    assert fast["Tb"][-1] == pytest.approx(ref["Tb"][-1], abs=0.05)
+    assert fast_value == pytest.approx(ip_value := mpc.qp.value, rel=1e-5)
+    assert ref_value == pytest.approx(ip_value, rel=1e-5)
+    # the applied decisions (first interval) and the plan's next forces agree, each to 0.5 % of its range
+    for sol in (fast, ref):
+        np.testing.assert_allclose(sol["Fm"][:3], ip["Fm"][:3], atol=0.005 * values["fm_hi"][0])
+        for k, top in (("Ph", values["ph_max"][0]), ("Q", values["q_max"][0])):
+            assert sol[k][0] == pytest.approx(ip[k][0], abs=0.005 * top), k
+        assert sol["Tb"][-1] == pytest.approx(ip["Tb"][-1], abs=0.01)
 
 
 @pytest.fixture(scope="module")

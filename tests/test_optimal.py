@@ -34,16 +34,18 @@ def _plant_and_step_agree(params, grade, ambient, rng, trials=40):
         rpm = float(rng.uniform(0, 7000)) if k % 4 else 0.0
         force = float(rng.uniform(-4000, 4000))
         cmd = Command(force, lower_level.battery_setpoint_for_current_K(params.controllers, s.battery_temp_K, heater_A),
-                      lower_level.cabin_setpoint_for_rpm_K(params.controllers, s.cabin_temp_K, rpm))
+                      lower_level.cabin_setpoint_for_rpm_K(params.controllers, s.cabin_temp_K, rpm),
+                      ptc_power_W=float(rng.uniform(0.0, params.hvac.ptc_max_power_W)))
         new, rec = plant.step(s, cmd, grade, ambient, 1.0)
         row = rec.row
         split = split_force(params.vehicle, force, s.speed_mps)
         other = (propulsion_power_W(params.vehicle, split.motor_N, s.speed_mps) + row["hvac_power_W"]
-                 + params.auxiliary.power_W) / plant.battery.n_cells
+                 + row["ptc_power_W"] + params.auxiliary.power_W) / plant.battery.n_cells
         g, _, _ = plant.heater_conductance_S(s, row["heater_current_A"], other)
         duty = g * b.heater_resistance_ohm * b.n_parallel / b.n_series
+        ptc = row["ptc_power_W"]
         u = [max(split.motor_N, 0.0), min(split.motor_N, 0.0), split.friction_N, duty, row["compressor_rpm"],
-             row["air_in_temp_K"]]
+             row["air_in_temp_K"] - ptc / plant.air_flow_WpK, ptc]
         y1, out = model(s.as_tuple(), u, [ambient(s.time_s), ambient(s.time_s + 0.5), ambient(s.time_s + 1.0)])
         ref = np.array(new.as_tuple())
         worst = max(worst, float(np.max(np.abs(y1 - ref) / np.maximum(np.abs(ref), 1e-3))))

@@ -37,7 +37,7 @@ def test_written_outputs_follow_the_contract(run, params, tmp_path):
     for key in SUMMARY_KEYS:
         assert key in summary, key
     assert summary["schema"] == 1 and summary["command"] == "case-study 1"
-    assert set(summary["energy_J"]) == {"propulsion", "hvac", "heater", "auxiliary", "total", "chemical", "joule"}
+    assert set(summary["energy_J"]) == {"propulsion", "hvac", "heater", "auxiliary", "ptc", "total", "chemical", "joule"}
     # the cells give the terminal energy plus their Joule heat and what the RC branch stores
     e = summary["energy_J"]
     assert e["chemical"] > e["total"] > 0

@@ -4,7 +4,7 @@ speed-trace follower used by drive cycles."""
 from __future__ import annotations
 
 from ..models.battery import Battery, pack_heating_time_s
-from ..models.cabin import air_entry_temp_K, air_stream_WpK, fresh_air_loss_WpK
+from ..models.cabin import air_entry_temp_K, air_stream_WpK, cabin_heat_capacity_JpK, fresh_air_loss_WpK
 from ..models.heat_pump import HeatPump
 from ..params import Params
 from ..sim import lower_level
@@ -15,6 +15,7 @@ from ..sim.strategy import StrategyBase
 CABIN_THERMOSTAT_K = 295.15
 SPEED_TIME_CONSTANT_S = 2.0
 PREHEAT_SAFETY = 1.25
+PTC_RECOVERY_S = 60.0  # the PTC closes the cabin's gap to the thermostat over about this time
 
 
 class Heuristic(StrategyBase):
@@ -91,12 +92,34 @@ class Heuristic(StrategyBase):
         need = max(sc.destination_m - state.position_m, 0.0) / left_s
         return min(max(need, sc.speed_min_mps), sc.speed_max_mps)
 
+    def ptc_power_W(self, state: PlantState) -> float:
+        """The PTC air heater's power in W: what the cabin needs beyond the heat pump's capacity at full
+        speed, to hold the thermostat against the present loss and to close the cabin's gap to it within
+        PTC_RECOVERY_S (0 in a car without one).
+
+        Parameters
+        ----------
+        state : PlantState
+            The plant's state.
+        """
+        p, t_set = self.params, self.cabin_setpoint_K
+        if p.hvac.ptc_max_power_W <= 0.0:
+            return 0.0
+        amb = self.scenario.ambient_K(state.time_s)
+        need_W = (fresh_air_loss_WpK(p.cabin) * (t_set - amb)
+                  + cabin_heat_capacity_JpK(p.cabin) * (t_set - state.cabin_temp_K) / PTC_RECOVERY_S)
+        flow = air_stream_WpK(p.cabin)
+        capacity_W = self.heat_pump.operate(p.hvac.max_rpm, amb, air_entry_temp_K(p.cabin, state.cabin_temp_K, amb),
+                                            flow).heat_W
+        return min(max(need_W - capacity_W, 0.0), p.hvac.ptc_max_power_W)
+
     def command(self, state: PlantState) -> Command:
         grade = self.scenario.grade(state.position_m)
         target = min(self.cruise_speed_mps(state), self.scenario.speed_max_at(state.position_m))
         force = lower_level.speed_tracking_force_N(self.params.vehicle, state.speed_mps, target, grade,
                                                     SPEED_TIME_CONSTANT_S)
-        return Command(force, self.battery_setpoint_K(state), self.cabin_request_K(state))
+        return Command(force, self.battery_setpoint_K(state), self.cabin_request_K(state),
+                       ptc_power_W=self.ptc_power_W(state))
 
 
 class PropulsionPriority(Heuristic):

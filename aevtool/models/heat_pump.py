@@ -22,7 +22,7 @@ from dataclasses import dataclass
 from scipy.optimize import brentq
 
 from ..params import HVACParams
-from .refrigerant import ThermoBackend, coolprop_backend
+from .refrigerant import NORMAL_BOILING_K, ThermoBackend, coolprop_backend
 
 AIR_IN_MAX_ABOVE_ENTRY_K = 90.0
 
@@ -63,6 +63,11 @@ class HeatPump:
         heat = m * (t.h1_Jpkg + work - t.h3_Jpkg)
         electric = m * work / p.motor_efficiency
         return heat, electric
+
+    def suction_below_atmospheric(self, ambient_K: float) -> bool:
+        """Whether the evaporator at this ambient (K) runs below atmospheric pressure (air and moisture
+        leak into the circuit; a real system limits or stops the compressor there)."""
+        return ambient_K - self.p.evaporator_approach_K < NORMAL_BOILING_K.get(self.p.refrigerant, 0.0)
 
     def cop(self, ambient_K: float, air_in_K: float) -> float:
         heat, electric = self.per_rpm(ambient_K, air_in_K)

@@ -14,6 +14,13 @@ from functools import lru_cache
 from typing import Protocol
 
 
+
+# saturation temperature at 101.325 kPa, K (CoolProp; tests/test_hvac.py checks them): an evaporator
+# colder than this draws its suction below atmospheric pressure, where air leaks in. CO2's lies below its
+# triple point: its suction never is.
+NORMAL_BOILING_K = {"R134a": 247.08, "R1234yf": 243.69, "R290": 231.04, "R744": 0.0, "R1234ze(E)": 254.18,
+                    "R32": 221.5}
+
 @dataclass(frozen=True)
 class CycleThermo:
     """Refrigerant properties that fix the cycle at given evaporating/condensing temperatures."""

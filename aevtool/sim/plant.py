@@ -104,12 +104,16 @@ class Command:
         T_CabinReq for the HVAC law, K.
     charger_power_W : float
         DC power a charger feeds into the pack bus, W (0 while driving).
+    ptc_power_W : float
+        Electric power of the PTC air heater downstream of the condenser, W (at most hvac.ptc_max_power_W;
+        0 in the paper's car, which has none).
     """
 
     force_N: float
     battery_setpoint_K: float
     cabin_setpoint_K: float
     charger_power_W: float = 0.0
+    ptc_power_W: float = 0.0
 
 
 @dataclass
@@ -203,6 +207,12 @@ class Plant:
         heater_A, heater_sat = lower_level.heater_current_A(p.controllers, p.battery, cmd.battery_setpoint_K,
                                                             s.battery_temp_K)
         rpm, rpm_sat = lower_level.compressor_rpm(p.controllers, p.hvac, cmd.cabin_setpoint_K, s.cabin_temp_K)
+        if 0.0 < rpm < p.hvac.min_rpm:
+            rpm = 0.0  # below its minimum speed the compressor does not run
+            events.append("compressor_below_min_speed")
+        ptc_W = min(max(cmd.ptc_power_W, 0.0), p.hvac.ptc_max_power_W)
+        if cmd.ptc_power_W > p.hvac.ptc_max_power_W * (1.0 + lower_level.SATURATION_TOLERANCE) + 1e-9:
+            events.append("ptc_limited")
         if heater_A > 0.0 and s.battery_temp_K >= p.battery.temp_max_K:
             heater_A, heater_sat = 0.0, False  # the BMS cuts the heater at the pack's upper limit
             events.append("heater_cut_at_temp_max")
@@ -212,7 +222,10 @@ class Plant:
                                       self.air_flow_WpK)
         if hvac.limited:
             events.append("air_in_limited")
-        fixed_W = hvac.electric_W + p.auxiliary.power_W - cmd.charger_power_W
+        if rpm > 0.0 and self.heat_pump.suction_below_atmospheric(ambient0):
+            events.append("suction_below_atmospheric")
+        air_in_K = hvac.air_in_K + ptc_W / self.air_flow_WpK  # the PTC heats the air after the condenser
+        fixed_W = hvac.electric_W + ptc_W + p.auxiliary.power_W - cmd.charger_power_W
         motor_N = force.motor_N
         wheel_N = force.motor_N + force.friction_N
         n_cells = bat.n_cells
@@ -233,7 +246,7 @@ class Plant:
             dsoc, dvc = bat.electrical_derivatives(vc, i_cell, tb)
             joule = bat.joule_heat_cell_W(vc, i_cell, tb)
             amb = ambient_K(t)
-            dtc, dti = cabin_derivatives_Kps(p.cabin, tc, ti, hvac.air_in_K, amb)
+            dtc, dti = cabin_derivatives_Kps(p.cabin, tc, ti, air_in_K, amb)
             dy = (v, acceleration_mps2(p.vehicle, wheel_N, v, grade(x)), dsoc, dvc,
                   bat.thermal_derivative_Kps(tb, amb, joule, heater_W), dtc, dti)
             out = (prop_W, i_cell, joule * n_cells, -force.friction_N * v,
@@ -275,7 +288,7 @@ class Plant:
             "pack_current_A": bat.pack_current_A(i_cell_mean),
             "battery_temp_K": s.battery_temp_K,
             "cabin_temp_K": s.cabin_temp_K,
-            "air_in_temp_K": hvac.air_in_K,
+            "air_in_temp_K": air_in_K,
             "battery_setpoint_K": cmd.battery_setpoint_K,
             "cabin_setpoint_K": cmd.cabin_setpoint_K,
             "propulsion_force_N": wheel_N,
@@ -287,6 +300,7 @@ class Plant:
             "auxiliary_power_W": p.auxiliary.power_W,
             "battery_power_W": prop_W + fixed_W + heater_W,
             "hvac_heat_W": hvac.heat_W,
+            "ptc_power_W": ptc_W,
             "joule_heat_W": joule_W,
             "brake_power_W": brake_W,
             "chemical_power_W": chem_W,

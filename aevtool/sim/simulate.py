@@ -152,7 +152,7 @@ def final_row(plant: Plant, state: PlantState, scenario: Scenario, last: dict | 
                interior_temp_K=state.interior_temp_K, vc_V=state.vc_V, propulsion_force_N=0.0,
                compressor_rpm=0.0, heater_current_A=0.0)
     for k in ("propulsion_power_W", "hvac_power_W", "heater_power_W", "auxiliary_power_W", "battery_power_W",
-              "hvac_heat_W", "joule_heat_W", "brake_power_W", "chemical_power_W", "charger_power_W"):
+              "hvac_heat_W", "ptc_power_W", "joule_heat_W", "brake_power_W", "chemical_power_W", "charger_power_W"):
         row[k] = 0.0
     return row
 
@@ -240,7 +240,7 @@ def comfort_violation_Ks(df: pd.DataFrame, band: tuple[float, float] | None, war
 def energies_J(df: pd.DataFrame, dt: float) -> dict[str, float]:
     steps = df.iloc[:-1]
     e = {name: float(steps[f"{name}_power_W"].sum() * dt)
-         for name in ("propulsion", "hvac", "heater", "auxiliary")}
+         for name in ("propulsion", "hvac", "heater", "auxiliary", "ptc")}
     e["total"] = float(steps["battery_power_W"].sum() * dt)
     # what the cells give (OCV x current): the terminal energy plus their Joule heat and the RC branch's change
     e["chemical"] = float(steps["chemical_power_W"].sum() * dt)

@@ -169,9 +169,11 @@ def cabin_values(params: Params, state: PlantState, h: Horizon) -> dict:
 
 
 def heat_pump_values(params: Params, hvac_map: HVACMap, h: Horizon) -> dict:
-    """Largest heat and the tangent planes of the heat pump's battery power (eq. 4-7) per interval."""
+    """Largest heat and the tangent planes of the heat pump's battery power (eq. 4-7) per interval, and the
+    PTC air heater's largest power."""
     q_max, slope, icpt = hvac_map.at(h.ambient_K)
-    return {"q_max": q_max * KJ * h.actuator_scale(params.mpc.actuator_reserve),
+    scale = h.actuator_scale(params.mpc.actuator_reserve)
+    return {"q_max": q_max * KJ * scale, "pc_max": params.hvac.ptc_max_power_W * KJ * scale,
             "hv_slope_dt": slope * h.dt[:, None], "hv_icpt_dt": icpt * KJ * h.dt[:, None]}
 
 
@@ -238,6 +240,7 @@ def weight_values(params: Params, h: Horizon, marginal: np.ndarray) -> dict:
     window_w = 0.0 if m.time_value_kW > 0 else m.window_slack_weight_perK * KJ
     per_kJ = marginal if m.objective == "chemical" else np.ones(h.n)
     return {"ehv_cost": m.w_hvac * per_kJ, "ep_cost": m.w_propulsion * per_kJ, "heater_cost": m.w_heater * h.dt * per_kJ,
+            "ptc_cost": m.w_hvac * h.dt * per_kJ,
             "slack_w": np.array([window_w, m.deadline_slack_weight_pers * KJ, SOC_SLACK_WEIGHT_PER_PERMILLE,
                                  m.force_rate_weight, SPEED_SLACK_WEIGHT_PER_KJ, FORCE_RATE_SLACK_WEIGHT_PER_KN])}
 

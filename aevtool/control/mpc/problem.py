@@ -12,7 +12,7 @@ from .hvac_map import N_TANGENTS
 
 N_TIME_TANGENTS = 8
 KJ = 1e-3  # the QP works in kJ, kN, kW, m, s, K
-SOLUTION_VARIABLES = ("Fm", "Fb", "Ph", "Q", "ep", "ehv", "s_c", "s_soc", "s_w", "s_t", "tau", "s_f")
+SOLUTION_VARIABLES = ("Fm", "Fb", "Ph", "Q", "Pc", "ep", "ehv", "s_c", "s_soc", "s_w", "s_t", "tau", "s_f")
 STATE_VARIABLES = ("_e", "_tb", "_tc", "_soc")
 KINETIC_SCALE_KJ = 100.0
 TEMP_NOMINAL_K = 300.0
@@ -61,6 +61,7 @@ class MPCProblem:
         self.tb_keep, self.tb_gain, self.tb_const = P(n), P(n), P(n)
         self.tc_keep, self.tc_gain, self.tc_const = P(n), P(n), P(n)
         self.q_max = P(n, nonneg=True)                   # heat-pump heat, kW
+        self.pc_max = P(n, nonneg=True)                  # PTC air heater's power, kW
         self.hv_slope_dt = P((n, N_TANGENTS))
         self.hv_icpt_dt = P((n, N_TANGENTS))
         self.kappa = P(n, nonneg=True)                   # SoC per kJ at the pack
@@ -79,6 +80,7 @@ class MPCProblem:
         self.ep_cost = P(n, nonneg=True)                 # w2 x the cells' energy per kJ at the pack, per interval
         self.ehv_cost = P(n, nonneg=True)                # w1 x the same
         self.heater_cost = P(n, nonneg=True)             # w3 x the same x dt: heater energy weight per kW
+        self.ptc_cost = P(n, nonneg=True)                # w1 x the same x dt: PTC energy weight per kW
         self.slack_w = P(6, nonneg=True)                 # window, deadline, soc, force-rate, speed, force-rate limit
         self.dw_max = P(n, nonneg=True)                  # largest wheel-force change into each interval, kN
         self.w_prev = P()                                # the wheel force applied last, kN
@@ -99,6 +101,7 @@ class MPCProblem:
         # (sign bounds are written as constraints, so the compiled QP keeps these very variables)
         self.Fm, self.Fb = V(n), V(n)
         self.Ph, self.Q = V(n), V(n)
+        self.Pc = V(n)                                   # PTC air heater, kW (heat = electric power)
         self.ep, self.ehv = V(n), V(n)
         self.s_c, self.s_soc = V(n + 1), V(n + 1)
         self.s_w, self.s_t = V(), V()
@@ -109,7 +112,7 @@ class MPCProblem:
         E, Tb, Tc, soc = self.E, self.Tb, self.Tc, self.soc
         mul = cp.multiply
         cons = [
-            self.Fb <= 0, self.Fb >= self.fb_lo, self.Ph >= 0, self.Q >= 0, self.ehv >= 0, self.s_c >= 0, self.s_soc >= 0,
+            self.Fb <= 0, self.Fb >= self.fb_lo, self.Ph >= 0, self.Q >= 0, self.Pc >= 0, self.Pc <= self.pc_max, self.ehv >= 0, self.s_c >= 0, self.s_soc >= 0,
             self.s_w >= 0, self.s_t >= 0, self.s_v >= 0, self.s_f >= 0,
             E[0] == self.E0, Tb[0] == self.Tb0, Tc[0] == self.Tc0, soc[0] == self.soc0,
             E[1:] == mul(self.e_keep, E[:-1]) + mul(self.e_gain_dx, self.Fm + self.Fb) + self.e_const,
@@ -117,9 +120,9 @@ class MPCProblem:
             self.Fm >= self.fm_lo, self.Fm <= self.fm_hi,
             self.ep >= mul(self.dx_over_eta, self.Fm), self.ep >= mul(self.dx_eta_regen, self.Fm),
             Tb[1:] == mul(self.tb_keep, Tb[:-1]) + mul(self.tb_gain, self.Ph) + self.tb_const,
-            Tc[1:] == mul(self.tc_keep, Tc[:-1]) + mul(self.tc_gain, self.Q) + self.tc_const,
+            Tc[1:] == mul(self.tc_keep, Tc[:-1]) + mul(self.tc_gain, self.Q + self.Pc) + self.tc_const,
             self.Ph <= self.ph_max, self.Q <= self.q_max, Tb <= self.tb_max,
-            soc[1:] == soc[:-1] - mul(self.kappa, self.ep + self.ehv) - mul(self.kappa_dt, self.Ph) - self.soc_const,
+            soc[1:] == soc[:-1] - mul(self.kappa, self.ep + self.ehv) - mul(self.kappa_dt, self.Ph + self.Pc) - self.soc_const,
             self._soc + self.s_soc >= (self.soc_min - self.soc_nom) / SOC_SCALE,
             cp.sum(self.tau) <= self.time_budget + self.s_t,
             Tc + self.s_c >= self.comfort_lo, Tc - self.s_c <= self.comfort_hi,
@@ -136,7 +139,7 @@ class MPCProblem:
         e_mid = 0.5 * (E[:-1] + E[1:])
         for j in range(N_TIME_TANGENTS):
             cons.append(self.tau >= mul(self.time_slope[:, j], e_mid) + self.time_icpt[:, j])
-        objective = (self.ehv_cost @ self.ehv + self.ep_cost @ self.ep + self.heater_cost @ self.Ph
+        objective = (self.ehv_cost @ self.ehv + self.ep_cost @ self.ep + self.heater_cost @ self.Ph + self.ptc_cost @ self.Pc
                      + self.slack_w[5] * cp.sum(self.s_f)
                      + self.slack_w[0] * self.s_w + self.slack_w[1] * self.s_t
                      + self.slack_w[2] * cp.sum(self.s_soc) + self.comfort_weight @ self.s_c

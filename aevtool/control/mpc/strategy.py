@@ -133,7 +133,7 @@ class MPCStrategy(StrategyBase):
         x = np.array([s.position_m, self.scenario.destination_m])
         v = min(max(speed_mps, self.scenario.speed_min_mps), self.scenario.speed_max_at(s.position_m))
         return {"x": x, "t": s.time_s + (x - x[0]) / v, "v": np.full(2, v), "q_W": np.zeros(2),
-                "ph_W": np.zeros(2), "tc_K": np.full(2, s.cabin_temp_K), "fm_N": np.zeros(2),
+                "ph_W": np.zeros(2), "pc_W": np.zeros(2), "tc_K": np.full(2, s.cabin_temp_K), "fm_N": np.zeros(2),
                 "fb_N": np.zeros(2), "i_cell_A": np.zeros(2)}
 
     def _grid(self, s: PlantState) -> np.ndarray:
@@ -209,6 +209,7 @@ class MPCStrategy(StrategyBase):
         i_cell = p_batt_W / (ctx["ocv_pack"] / bat.n_series) / bat.n_cells
         pad = lambda a: np.concatenate([a, a[-1:]])  # noqa: E731
         self.plan = {"x": x, "t": ctx["t"], "v": v, "q_W": pad(sol["Q"] / KJ), "ph_W": pad(sol["Ph"] / KJ),
+                     "pc_W": pad(np.maximum(sol["Pc"], 0.0) / KJ),
                      "tc_K": sol["Tc"], "tb_K": sol["Tb"], "soc": sol["soc"],
                      "fm_N": pad(sol["Fm"] / KJ), "fb_N": pad(sol["Fb"] / KJ), "i_cell_A": pad(i_cell),
                      "slack": {"window_K": float(sol["s_w"]), "deadline_s": float(sol["s_t"]),
@@ -241,19 +242,21 @@ class MPCStrategy(StrategyBase):
             # OSQP meets bounds to its tolerance; the actuators' own ranges are exact
             heater_W = min(self.plan["ph_W"][0], float(self.battery.heater_max_power_W(self._pack_voltage_now_V(s))))
             heat_W = min(self.plan["q_W"][0], self.q_max_now_W)
+            ptc_W = self.plan["pc_W"][0]
         else:
             self.fallbacks += 1
             plan = self.plan
             force = float(np.interp(s.position_m, plan["x"], plan["fm_N"] + plan["fb_N"]))
             heater_W = float(np.interp(s.position_m, plan["x"], plan["ph_W"]))
             heat_W = float(np.interp(s.position_m, plan["x"], plan["q_W"]))
+            ptc_W = float(np.interp(s.position_m, plan["x"], plan["pc_W"]))
         rate = self.scenario.force_rate_max_Nps
         if rate is not None and self.applied_force_N is not None:  # the QP holds it to its tolerance; the limit is exact
             force = min(max(force, self.applied_force_N - rate * self.dt), self.applied_force_N + rate * self.dt)
         self.applied_force_N = force
-        return self.to_command(s, force, heater_W, heat_W)
+        return self.to_command(s, force, heater_W, heat_W, ptc_W)
 
-    def to_command(self, s: PlantState, force_N: float, heater_W: float, heat_W: float) -> Command:
+    def to_command(self, s: PlantState, force_N: float, heater_W: float, heat_W: float, ptc_W: float = 0.0) -> Command:
         """Map decisions onto the paper's outputs through the inverse P laws.
 
         Parameters
@@ -266,6 +269,8 @@ class MPCStrategy(StrategyBase):
             Battery heater power, W.
         heat_W : float
             Heat-pump heat to the cabin air, W.
+        ptc_W : float
+            PTC air heater's power, W.
         """
         p = self.params
         current = self.battery.heater_current_for_power_A(heater_W, self._pack_voltage_now_V(s))
@@ -274,7 +279,8 @@ class MPCStrategy(StrategyBase):
         rpm = self.heat_pump.rpm_for_heat(max(heat_W, 0.0), amb, entry, self.air_flow_WpK) if heat_W > 1.0 else 0.0
         return Command(force_N,
                        lower_level.battery_setpoint_for_current_K(p.controllers, s.battery_temp_K, current),
-                       lower_level.cabin_setpoint_for_rpm_K(p.controllers, s.cabin_temp_K, rpm))
+                       lower_level.cabin_setpoint_for_rpm_K(p.controllers, s.cabin_temp_K, rpm),
+                       ptc_power_W=min(max(ptc_W, 0.0), p.hvac.ptc_max_power_W))
 
     def _pack_voltage_now_V(self, s: PlantState) -> float:
         """The pack's terminal voltage at `s` under the plan's first current, V (the heater's voltage)."""

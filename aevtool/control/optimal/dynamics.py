@@ -10,7 +10,8 @@ only what the plant decides by branching is written for a smooth solver:
   when one of the two is zero, which the optimum keeps: doing both costs power);
 * the heater is its PWM duty in [0, 1] (the plant's conductance ``g``), not the law's current;
 * the heat pump's air-in temperature is a decision with the air loop as an equality (the plant solves
-  it by Brent's method).
+  it by Brent's method); the PTC air heater's power is a decision too (0 where the car has none);
+* the compressor's minimum speed (``hvac.min_rpm``) is not held: it makes the problem mixed-integer.
 
 ``tests/test_optimal.py`` holds this step against the plant's to 1e-6.
 """
@@ -32,7 +33,7 @@ from ...sim.integrate import rk4_step
 from ...sim.plant import PACK_POWER_HEADROOM
 
 STATES = ("position_m", "speed_mps", "soc", "vc_V", "battery_temp_K", "cabin_temp_K", "interior_temp_K")
-CONTROLS = ("traction_N", "regen_N", "friction_N", "heater_duty", "compressor_rpm", "air_in_K")
+CONTROLS = ("traction_N", "regen_N", "friction_N", "heater_duty", "compressor_rpm", "air_in_K", "ptc_W")
 OUTPUTS = ("chemical_W", "battery_W", "demand_cell_W", "max_cell_W", "heater_A", "air_residual_W",
            "entry_K", "heater_W")
 
@@ -151,14 +152,15 @@ class StepModel:
         y = ca.SX.sym("y", len(STATES))
         u = ca.SX.sym("u", len(CONTROLS))
         amb = ca.SX.sym("ambient", 3)
-        fp, fr, fb, duty, rpm, air_in = (u[i] for i in range(len(CONTROLS)))
+        fp, fr, fb, duty, rpm, air_in, ptc = (u[i] for i in range(len(CONTROLS)))
         x0, v0, soc0, vc0, tb0, tc0 = (y[i] for i in range(6))
         veh, b = p.vehicle, p.battery
         n_cells = bat.n_cells
         heat_per_rpm, electric_per_rpm = hp.per_rpm(amb[0], air_in)
         entry = air_entry_temp_K(p.cabin, tc0, amb[0])
         hvac_W = rpm * electric_per_rpm
-        fixed_W = hvac_W + p.auxiliary.power_W
+        fixed_W = hvac_W + ptc + p.auxiliary.power_W
+        cabin_air_K = air_in + ptc / flow  # the PTC heats the air after the condenser
         g = duty * b.n_series / (b.heater_resistance_ohm * b.n_parallel)
         wheel = fp + fr + fb
 
@@ -178,7 +180,7 @@ class StepModel:
             dsoc, dvc = bat.electrical_derivatives(vc, i_cell, tb)
             joule = bat.joule_heat_cell_W(vc, i_cell, tb)
             a = ambient_at[t]
-            dtc, dti = cabin_derivatives_Kps(p.cabin, tc, ti, air_in, a)
+            dtc, dti = cabin_derivatives_Kps(p.cabin, tc, ti, cabin_air_K, a)
             dv = (wheel - resistive_force_N(veh, v, profile_expr(grade, x))) / veh.mass_kg
             dy = (v, dv, dsoc, dvc, bat.thermal_derivative_Kps(tb, a, joule, heater_W), dtc, dti)
             return dy, (ocv_V(soc) * i_cell * n_cells, prop_W(v) + fixed_W + heater_W, heater_W)

@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ...models.cabin import air_stream_WpK
 from ...params import Params
 from ...sim.scenario import Scenario
 from ...units import J_PER_KWH
@@ -45,7 +46,7 @@ SOC_BELOW_GUESS = 0.02        # ... and the optimum may end this far below the g
 STATE_SCALE = {"position_m": (0.0, 1e3), "speed_mps": (0.0, 10.0), "soc": (0.0, 1e-2), "vc_V": (0.0, 1e-2),
                "battery_temp_K": (300.0, 10.0), "cabin_temp_K": (290.0, 10.0), "interior_temp_K": (290.0, 10.0)}
 CONTROL_SCALE = {"traction_N": (0.0, 1e3), "regen_N": (0.0, 1e3), "friction_N": (0.0, 1e3), "heater_duty": (0.0, 1.0),
-                 "compressor_rpm": (0.0, 1e3), "air_in_K": (300.0, 10.0)}
+                 "compressor_rpm": (0.0, 1e3), "air_in_K": (300.0, 10.0), "ptc_W": (0.0, 1e3)}
 
 
 class OptimalControlError(RuntimeError):
@@ -108,8 +109,9 @@ def _guess(params: Params, scenario: Scenario, dt: float, n: int, guess=None):
     duty = np.clip(np.interp(tc, t_run[:-1], rows["heater_current_A"].to_numpy()) * b.heater_resistance_ohm
                    / np.maximum(np.interp(tc, t_run[:-1], rows["pack_voltage_V"].to_numpy()), 1.0), 0.0, 1.0)
     rpm = np.interp(tc, t_run[:-1], rows["compressor_rpm"].to_numpy())
-    air = np.interp(tc, t_run[:-1], rows["air_in_temp_K"].to_numpy())
-    u = np.vstack([np.maximum(force, 0.0), np.minimum(force, 0.0), np.zeros(n), duty, rpm, air])
+    ptc = np.interp(tc, t_run[:-1], rows["ptc_power_W"].to_numpy()) if "ptc_power_W" in rows else np.zeros(n)
+    air = np.interp(tc, t_run[:-1], rows["air_in_temp_K"].to_numpy()) - ptc / air_stream_WpK(params.cabin)
+    u = np.vstack([np.maximum(force, 0.0), np.minimum(force, 0.0), np.zeros(n), duty, rpm, air, ptc])
     return y, u, float(ts["soc"].iloc[-1])
 
 
@@ -243,6 +245,7 @@ def solve_optimal(params: Params, scenario: Scenario, dt: float = 1.0, objective
     lo_u[3], hi_u[3] = 0.0, 1.0
     lo_u[4], hi_u[4] = 0.0, params.hvac.max_rpm
     lo_u[5], hi_u[5] = step.evap_min_K - 60.0, step.air_in_max_K
+    lo_u[6], hi_u[6] = 0.0, params.hvac.ptc_max_power_W
 
     power = o["chemical_W"] if objective == "chemical" else o["battery_W"]
     J = ca.sum2(power) * dt / J_PER_KWH + SPEED_EXCESS_WEIGHT_KWH_PER_MPS * ca.sum2(sv)

@@ -59,6 +59,7 @@ class OptimalStrategy(StrategyBase):
         self._force = sol.wheel_force_N
         self._heater_A = sol.outputs["heater_A"]
         self._rpm = sol.controls["compressor_rpm"]
+        self._ptc = np.maximum(sol.controls["ptc_W"], 0.0)
         self.notes.append(
             f"optimum ({self.objective} energy): IPOPT {st['status']} in {st['iterations']} iterations, "
             f"{st['solve_s']:.1f} s; largest constraint residual {st['constraint_violation']:.1e}; its own "
@@ -76,7 +77,8 @@ class OptimalStrategy(StrategyBase):
         c = self.params.controllers
         return Command(float(self._force[k]),
                        lower_level.battery_setpoint_for_current_K(c, state.battery_temp_K, float(self._heater_A[k])),
-                       lower_level.cabin_setpoint_for_rpm_K(c, state.cabin_temp_K, float(self._rpm[k])))
+                       lower_level.cabin_setpoint_for_rpm_K(c, state.cabin_temp_K, float(self._rpm[k])),
+                       ptc_power_W=float(self._ptc[k]))
 
     def solver_stats(self) -> dict[str, Any] | None:
         """IPOPT's status, iterations, times and residuals for the trip's one solve."""

@@ -1,0 +1,80 @@
+"""The `realistic` preset's additions: the PTC air heater, the compressor's minimum speed, the suction
+flag, and what they change against the paper's car."""
+from __future__ import annotations
+
+import pytest
+
+from aevtool.control.registry import CONTROLLERS, make_strategy
+from aevtool.models.cabin import air_entry_temp_K, air_stream_WpK
+from aevtool.models.profiles import constant
+from aevtool.params import load_preset
+from aevtool.sim.plant import Command, Plant, initial_state
+from aevtool.sim.scenario import Scenario
+from aevtool.sim.simulate import simulate
+from aevtool.studies.runner import meets_requirements
+
+
+@pytest.fixture(scope="module")
+def realistic():
+    return load_preset("realistic")
+
+
+def test_the_ptc_heats_the_cabin_air_one_for_one(realistic):
+    """Compressor off, PTC at P: the air blown in is the entry air plus P / (m_dot cp), the pack gives P on
+    top of the auxiliary load, and a request beyond the PTC's rating is limited and reported."""
+    plant = Plant(realistic)
+    s = initial_state(0.0, 0.5, 290.0, 285.0)
+    amb = 263.0
+    P = 4000.0
+    _, rec = plant.step(s, Command(0.0, s.battery_temp_K, s.cabin_temp_K, ptc_power_W=P), constant(0.0),
+                        constant(amb), 1.0)
+    row = rec.row
+    entry = air_entry_temp_K(realistic.cabin, s.cabin_temp_K, amb)
+    assert row["air_in_temp_K"] == pytest.approx(entry + P / air_stream_WpK(realistic.cabin), rel=1e-12)
+    assert row["ptc_power_W"] == P and row["hvac_power_W"] == 0.0
+    assert row["battery_power_W"] == pytest.approx(P + realistic.auxiliary.power_W, rel=1e-12)
+    big = realistic.hvac.ptc_max_power_W * 2
+    _, rec = plant.step(s, Command(0.0, s.battery_temp_K, s.cabin_temp_K, ptc_power_W=big), constant(0.0),
+                        constant(amb), 1.0)
+    assert rec.row["ptc_power_W"] == realistic.hvac.ptc_max_power_W and "ptc_limited" in rec.events
+
+
+def test_below_its_minimum_speed_the_compressor_is_off_and_cold_suction_is_flagged(realistic):
+    p = realistic.replace(hvac={"min_rpm": 1500.0})
+    plant = Plant(p)
+    s = initial_state(0.0, 0.5, 290.0, 285.0)
+    c = p.controllers
+    slow = s.cabin_temp_K + 1000.0 / c.cabin_gain_rpmpK  # the P law asks for 1000 rpm
+    _, rec = plant.step(s, Command(0.0, s.battery_temp_K, slow), constant(0.0), constant(263.0), 1.0)
+    assert rec.row["compressor_rpm"] == 0.0 and "compressor_below_min_speed" in rec.events
+    fast = s.cabin_temp_K + 3000.0 / c.cabin_gain_rpmpK
+    _, rec = plant.step(s, Command(0.0, s.battery_temp_K, fast), constant(0.0), constant(263.0), 1.0)
+    assert rec.row["compressor_rpm"] == pytest.approx(3000.0) and "suction_below_atmospheric" not in rec.events
+    # at 243 K the R134a evaporator (5 K below ambient) boils below 247.08 K: suction under 1 atm
+    _, rec = plant.step(s, Command(0.0, s.battery_temp_K, fast), constant(0.0), constant(243.0), 1.0)
+    assert "suction_below_atmospheric" in rec.events
+
+
+def _cold_trip() -> Scenario:
+    return Scenario(ambient_K=243.15, initial=initial_state(25.0, 0.5, 305.0, 280.0), destination_m=10000.0,
+                    deadline_s=400.0, battery_window_K=(306.0, 315.15), warmup_s=300.0, speed_min_mps=15.0,
+                    speed_max_mps=35.0, charge_on_arrival=False)
+
+
+def test_at_243_K_only_the_car_with_a_ptc_holds_the_cabin(params, realistic):
+    """The heat pump alone cannot hold 293 K at 243 K: in the paper's car every strategy misses the comfort
+    band; with the PTC the baselines and the MPC hold it, and the optimum uses no more energy than any."""
+    sc = _cold_trip()
+    for name in CONTROLLERS:
+        assert simulate(params, sc, make_strategy(name)).summary["cabin_comfort_violation_Ks"] > 100.0, name
+    runs = {name: simulate(realistic, sc, make_strategy(name)) for name in ("mpc", "heat-from-start")}
+    for name, r in runs.items():
+        s = r.summary
+        assert s["cabin_comfort_violation_Ks"] <= 1.0, name
+        assert s["energy_J"]["ptc"] > 0.0, name
+    assert meets_requirements(runs["heat-from-start"].summary)
+    opt = simulate(realistic, sc, make_strategy("optimal", guess=runs["heat-from-start"])).summary
+    assert meets_requirements(opt)
+    for name, r in runs.items():
+        if meets_requirements(r.summary):
+            assert opt["energy_J"]["chemical"] <= r.summary["energy_J"]["chemical"] * (1 + 1e-4), name
