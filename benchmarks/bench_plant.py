@@ -1,4 +1,5 @@
-"""Plant speed: one step, the heat pump (CoolProp against the surrogate), a 600 s simulation.
+"""Plant speed: one step, the heat pump (CoolProp against the surrogate), a 600 s simulation, each also
+with the realistic preset (temperature-dependent resistances, the PTC) against the paper's.
 
     python benchmarks/bench_plant.py
 
@@ -21,6 +22,8 @@ from aevtool.studies.case_studies import case_study_1
 
 
 def per_call_us(fn, n: int) -> float:
+    for _ in range(max(n // 20, 1)):  # warm-up: lazy loads and caches out of the measurement
+        fn()
     t = time.perf_counter()
     for _ in range(n):
         fn()
@@ -56,8 +59,19 @@ def main() -> None:
     simulate(p_cp, sc, HeatFromStart())
     wall_cp = time.perf_counter() - t
 
+    real = load_preset("realistic")
+    plant_real = Plant(real)
+    cmd_ptc = Command(1500.0, 300.0, 295.0, ptc_power_W=2000.0)
+    step_real_us = per_call_us(lambda: plant_real.step(s0, cmd_ptc, sc.grade, sc.ambient_K, 1.0), 2000)
+    walls_real = []
+    for _ in range(5):
+        t = time.perf_counter()
+        simulate(real, sc, HeatFromStart())
+        walls_real.append(time.perf_counter() - t)
+
     rows = [
-        ("plant step (surrogate heat pump)", f"{step_us:.0f} us", ""),
+        ("plant step (surrogate heat pump)", f"{step_us:.0f} us", "1.00"),
+        ("plant step, realistic preset (R(T), PTC on)", f"{step_real_us:.0f} us", f"{step_real_us / step_us:.2f}"),
         ("heat-pump cycle, CoolProp", f"{cp_us:.1f} us", "1.00"),
         ("heat-pump cycle, surrogate", f"{sur_us:.1f} us", f"{sur_us / cp_us:.3f}"),
         ("  surrogate max error: heat / COP", f"{100 * err_heat:.2e} % / {100 * err_cop:.2e} %", ""),
@@ -65,6 +79,8 @@ def main() -> None:
         ("air loop solve (Brent), surrogate", f"{loop_sur_us:.0f} us", f"{loop_sur_us / loop_cp_us:.3f}"),
         ("600 s case-study-1 run, surrogate (median of 5)", f"{statistics.median(walls):.3f} s", "1.00"),
         ("600 s case-study-1 run, CoolProp", f"{wall_cp:.3f} s", f"{wall_cp / statistics.median(walls):.2f}"),
+        ("600 s case-study-1 run, realistic preset (median of 5)", f"{statistics.median(walls_real):.3f} s",
+         f"{statistics.median(walls_real) / statistics.median(walls):.2f}"),
     ]
     w = max(len(r[0]) for r in rows)
     print(f"{'measurement'.ljust(w)}  {'value':>22}  ratio")

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from aevtool.control.optimal.dynamics import StepModel
-from aevtool.control.optimal.ocp import OptimalControlError, solve_optimal
+from aevtool.control.optimal.ocp import ARRIVAL_MARGIN_M, OptimalControlError, solve_optimal
 from aevtool.control.registry import CONTROLLERS, make_strategy
 from aevtool.models.profiles import Sinusoid, Tabulated, constant
 from aevtool.models.vehicle import propulsion_power_W, resistive_force_N, split_force
@@ -79,8 +79,8 @@ def test_flat_road_optimum_is_the_constant_speed(params):
     regeneration) saves at most that energy divided by the drivetrain's efficiency."""
     T, v = 60.0, 25.0
     sc = Scenario(grade=0.0, ambient_K=268.0, initial=initial_state(v, 0.2, 300.0, 295.0),
-                  destination_m=v * T - 1.0, deadline_s=T, battery_window_K=None, cabin_comfort_K=None,
-                  speed_min_mps=v, charge_on_arrival=False)
+                  destination_m=v * T - ARRIVAL_MARGIN_M, deadline_s=T, battery_window_K=None, cabin_comfort_K=None,
+                  speed_min_mps=v, charge_on_arrival=False)  # its last node lies ARRIVAL_MARGIN_M past the charger
     sol = solve_optimal(params, sc, objective="terminal", tol=1e-9)
     speed = sol.states["speed_mps"]
     assert np.max(np.abs(speed - v)) < 1e-3

@@ -34,8 +34,8 @@ from ...units import J_PER_KWH
 from .dynamics import CONTROLS, OUTPUTS, STATES, StepModel, profile_expr
 
 OBJECTIVES = ("chemical", "terminal")
-REPLAY_MARGIN_K = 0.01        # the window and comfort constraints are narrowed by this much
-ARRIVAL_MARGIN_M = 1.0        # the last node lies this far past the charger
+REPLAY_MARGIN_K = 0.05        # the window and comfort constraints are narrowed by this much (the replay drifts by the solver's step defects)
+ARRIVAL_MARGIN_M = 5.0       # the last node lies this far past the charger (ditto)
 GUESS_STRATEGY = "distance-preheat"
 SPEED_EXCESS_WEIGHT_KWH_PER_MPS = 1.0  # exact penalty on speed above its bound, kWh per m/s per step
 ACCEPTABLE_TOL = 1e-2        # IPOPT's "acceptable" level (its tol stays the convergence target)
