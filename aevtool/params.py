@@ -136,6 +136,7 @@ class HVACParams(_Validated):
     min_rpm: float = _p(0, 20000)
     ptc_max_power_W: float = _p(0, 2e4)
     model: str
+    compressor_map: str
 
     def _check(self) -> None:
         if self.refrigerant not in KNOWN_REFRIGERANTS:
@@ -145,6 +146,8 @@ class HVACParams(_Validated):
             )
         if self.min_rpm >= self.max_rpm:
             raise ParameterError(f"hvac.min_rpm = {self.min_rpm} must be below hvac.max_rpm = {self.max_rpm}")
+        if self.compressor_map not in COMPRESSOR_MAPS:
+            raise ParameterError(f"hvac.compressor_map = {self.compressor_map!r}; choose one of {', '.join(COMPRESSOR_MAPS)}")
         if self.model not in ("surrogate", "coolprop"):
             raise ParameterError(f"hvac.model = {self.model!r}; choose 'surrogate' or 'coolprop'")
 
@@ -212,6 +215,7 @@ class AuxiliaryParams(_Validated):
 
 
 MPC_OBJECTIVES = ("chemical", "terminal")
+COMPRESSOR_MAPS = ("constant", "engelpracht2017")  # see aevtool.models.compressor
 
 
 @dataclass

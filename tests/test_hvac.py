@@ -111,19 +111,21 @@ def test_outside_the_fit_falls_back_to_coolprop():
     assert backend.fallbacks == 1
 
 
-@pytest.mark.parametrize("model", ["surrogate", "coolprop"])
-def test_the_condenser_heat_is_the_air_streams_at_every_state(params, model):
+@pytest.mark.parametrize("model,compressor_map", [("surrogate", "constant"), ("coolprop", "constant"),
+                                                   ("surrogate", "engelpracht2017")])
+def test_the_condenser_heat_is_the_air_streams_at_every_state(params, model, compressor_map):
     """Over the envelope and at its edges (the largest speed, the coldest and warmest air, the cycle's
     condensing limit): the refrigerant's condenser heat rpm m (h2 - h3) equals the air stream's
-    m_air cp (T_AirIn - T_entry), and the COP is heat over electric power."""
-    hp = HeatPump(params.hvac.__class__(**{**params.hvac.__dict__, "model": model}))
+    m_air cp (T_AirIn - T_entry), and the COP is heat over electric power; with constant efficiencies
+    and with the compressor map (efficiencies that follow pressure ratio and speed)."""
+    hp = HeatPump(params.hvac.__class__(**{**params.hvac.__dict__, "model": model, "compressor_map": compressor_map}))
     flow = air_stream_WpK(params.cabin)
     limited = 0
     for amb in (243.0, 258.0, 268.0, 275.0, 278.0, 283.0, 293.0):
         for entry in (amb, 0.5 * (amb + 295.0), 333.0):
             for rpm in (800.0, 4000.0, params.hvac.max_rpm, 20000.0):
                 out = hp.operate(rpm, amb, entry, flow)
-                refrigerant_W = out.rpm * hp.per_rpm(amb, out.air_in_K)[0]
+                refrigerant_W = out.rpm * hp.per_rpm(amb, out.air_in_K, out.rpm)[0]
                 assert out.heat_W == pytest.approx(flow * (out.air_in_K - entry), rel=1e-7, abs=1e-6)
                 assert refrigerant_W == pytest.approx(out.heat_W, rel=1e-7)
                 assert out.cop == pytest.approx(out.heat_W / out.electric_W, rel=1e-12)
@@ -132,8 +134,9 @@ def test_the_condenser_heat_is_the_air_streams_at_every_state(params, model):
     assert limited > 0  # the cycle's limit was reached, and held energy there too
 
 
-def test_the_speed_for_a_heat_delivers_it(params):
-    hp = HeatPump(params.hvac)
+@pytest.mark.parametrize("compressor_map", ["constant", "engelpracht2017"])
+def test_the_speed_for_a_heat_delivers_it(params, compressor_map):
+    hp = HeatPump(params.hvac.__class__(**{**params.hvac.__dict__, "compressor_map": compressor_map}))
     flow = air_stream_WpK(params.cabin)
     for amb in (263.0, 275.0, 283.0):
         rpm = hp.rpm_for_heat(6500.0, amb, amb, flow)
@@ -149,3 +152,33 @@ def test_normal_boiling_points_are_coolprops():
     for fluid, t in NORMAL_BOILING_K.items():
         if fluid != "R744":
             assert CP.PropsSI("T", "P", 101325.0, "Q", 0, fluid) == pytest.approx(t, abs=0.01), fluid
+
+
+def test_the_compressor_map_falls_with_pressure_ratio_and_is_the_published_regression(params):
+    """The Engelpracht rotary-compressor regressions at a point of their fit (pi 4.54, 64.4 rev/s, T1 263.86 K:
+    lambda is its constant a_1), falling with pressure ratio, held above pi = 8; the constant map is the
+    paper's."""
+    from aevtool.models.compressor import isentropic_efficiency, volumetric_efficiency
+
+    h = params.hvac.__class__(**{**params.hvac.__dict__, "compressor_map": "engelpracht2017"})
+    rpm = 64.41071 * 60.0
+    assert volumetric_efficiency(h, 4.54069, rpm, 263.86428) == pytest.approx(0.80179, abs=1e-12)
+    n = 64.41071
+    assert isentropic_efficiency(h, 4.0, rpm, 263.0) == pytest.approx(0.5816 + 0.002604 * n - 1.515e-7 * n**3 - 0.00473 * 16)
+    assert isentropic_efficiency(h, 6.0, rpm, 263.0) < isentropic_efficiency(h, 3.0, rpm, 263.0)
+    assert isentropic_efficiency(h, 12.0, rpm, 263.0) == isentropic_efficiency(h, 8.0, rpm, 263.0) > 0.3
+    assert isentropic_efficiency(params.hvac, 6.0, rpm, 263.0) == params.hvac.isentropic_efficiency
+
+
+def test_the_saturation_pressure_fit_is_coolprops():
+    """The pressure ratio's ln p_sat(T) fit against CoolProp over the cycle's range, to 1e-5."""
+    import math
+
+    import CoolProp.CoolProp as CP
+
+    from aevtool.models.refrigerant_surrogate import ln_saturation_pressure, saturation_pressure_fit
+
+    fit = saturation_pressure_fit("R134a")
+    for t in range(205, 372, 3):
+        assert math.exp(ln_saturation_pressure(float(t), fit)) == pytest.approx(CP.PropsSI("P", "T", t, "Q", 1, "R134a"),
+                                                                               rel=1e-5)

@@ -22,9 +22,11 @@ from dataclasses import dataclass
 from scipy.optimize import brentq
 
 from ..params import HVACParams
+from .compressor import isentropic_efficiency, volumetric_efficiency
 from .refrigerant import NORMAL_BOILING_K, ThermoBackend, coolprop_backend
 
 AIR_IN_MAX_ABOVE_ENTRY_K = 90.0
+RPM_SEARCH_FACTOR = 2.0  # rpm_for_heat searches up to this multiple of max_rpm (callers clamp at max_rpm)
 
 
 @dataclass(frozen=True)
@@ -42,8 +44,14 @@ class HVACOutput:
 class HeatPump:
     """The heat pump of eq. (4)-(7) with a chosen thermodynamic backend."""
 
-    def __init__(self, p: HVACParams, backend: ThermoBackend | None = None):
+    def __init__(self, p: HVACParams, backend: ThermoBackend | None = None, exp=math.exp):
         self.p = p
+        self._exp = exp
+        self._psat = None
+        if p.compressor_map != "constant":
+            from .refrigerant_surrogate import saturation_pressure_fit
+
+            self._psat = saturation_pressure_fit(p.refrigerant)
         if backend is None:
             if p.model == "coolprop":
                 backend = coolprop_backend(p.refrigerant, p.superheat_K, p.subcooling_K)
@@ -52,14 +60,33 @@ class HeatPump:
 
                 backend = surrogate_backend(p.refrigerant, p.superheat_K, p.subcooling_K)
         self.backend = backend
-        self._swept_m3ps_per_rpm = p.displacement_m3 / 60.0 * p.volumetric_efficiency
 
-    def per_rpm(self, ambient_K: float, air_in_K: float) -> tuple[float, float]:
-        """(heat to air, battery electrical power) per compressor rpm, in W/rpm."""
+    def pressure_ratio(self, ambient_K, air_in_K):
+        """Condensing over evaporating saturation pressure at an ambient and air-in temperature in K (-)."""
+        from .refrigerant_surrogate import ln_saturation_pressure, saturation_pressure_fit
+
+        fit = self._psat or saturation_pressure_fit(self.p.refrigerant)
         p = self.p
-        t = self.backend.thermo(ambient_K - p.evaporator_approach_K, air_in_K + p.condenser_approach_K)
-        m = self._swept_m3ps_per_rpm * t.suction_density_kgpm3
-        work = t.dh_isentropic_Jpkg / p.isentropic_efficiency
+        return self._exp(ln_saturation_pressure(air_in_K + p.condenser_approach_K, fit)
+                         - ln_saturation_pressure(ambient_K - p.evaporator_approach_K, fit))
+
+    def per_rpm(self, ambient_K: float, air_in_K: float, rpm: float | None = None) -> tuple[float, float]:
+        """(heat to air, battery electrical power) per compressor rpm, in W/rpm, at a speed in rpm (which
+        matters only with a compressor map; ``hvac.compressor_map``)."""
+        p = self.p
+        evap = ambient_K - p.evaporator_approach_K
+        t = self.backend.thermo(evap, air_in_K + p.condenser_approach_K)
+        if self._psat is None:
+            eta_is, eta_vol = p.isentropic_efficiency, p.volumetric_efficiency
+        else:
+            if rpm is None:
+                raise ValueError("per_rpm needs the compressor speed with hvac.compressor_map = "
+                                 f"{p.compressor_map!r}")
+            pr = self.pressure_ratio(ambient_K, air_in_K)
+            eta_is = isentropic_efficiency(p, pr, rpm, evap + p.superheat_K)
+            eta_vol = volumetric_efficiency(p, pr, rpm, evap + p.superheat_K)
+        m = p.displacement_m3 / 60.0 * eta_vol * t.suction_density_kgpm3
+        work = t.dh_isentropic_Jpkg / eta_is
         heat = m * (t.h1_Jpkg + work - t.h3_Jpkg)
         electric = m * work / p.motor_efficiency
         return heat, electric
@@ -69,8 +96,9 @@ class HeatPump:
         leak into the circuit; a real system limits or stops the compressor there)."""
         return ambient_K - self.p.evaporator_approach_K < NORMAL_BOILING_K.get(self.p.refrigerant, 0.0)
 
-    def cop(self, ambient_K: float, air_in_K: float) -> float:
-        heat, electric = self.per_rpm(ambient_K, air_in_K)
+    def cop(self, ambient_K: float, air_in_K: float, rpm: float | None = None) -> float:
+        """Heating COP, heat over battery power, at an ambient and air-in temperature in K (and speed, rpm)."""
+        heat, electric = self.per_rpm(ambient_K, air_in_K, rpm)
         return heat / electric
 
     def operate(self, rpm: float, ambient_K: float, entry_K: float, air_flow_WpK: float) -> HVACOutput:
@@ -82,7 +110,7 @@ class HeatPump:
         hi = min(lo + AIR_IN_MAX_ABOVE_ENTRY_K, self.backend.max_condensing_K - self.p.condenser_approach_K)
 
         def residual(air_in_K: float) -> float:
-            return rpm * self.per_rpm(ambient_K, air_in_K)[0] - air_flow_WpK * (air_in_K - entry_K)
+            return rpm * self.per_rpm(ambient_K, air_in_K, rpm)[0] - air_flow_WpK * (air_in_K - entry_K)
 
         # search the backend's fast range first (a surrogate's fit), the rest of the bracket only if needed
         fast = min(hi, getattr(self.backend, "fit_max_condensing_K", hi + 1e9) - self.p.condenser_approach_K)
@@ -92,12 +120,25 @@ class HeatPump:
         else:
             limited = residual(hi) > 0.0
             air_in = hi if limited else brentq(residual, fast if lo < fast < hi else lo, hi, xtol=1e-9, rtol=1e-12)
-        heat, electric = self.per_rpm(ambient_K, air_in)
         if limited:
             # the condensing temperature is at the cycle's limit: the compressor cannot run faster than
             # the speed whose condenser heat the air stream takes at that temperature
-            rpm = air_flow_WpK * (air_in - entry_K) / heat
+            rpm = self._rpm_delivering(air_flow_WpK * (air_in - entry_K), ambient_K, air_in, rpm)
+        heat, electric = self.per_rpm(ambient_K, air_in, rpm)
         return HVACOutput(rpm, air_in, rpm * heat, rpm * electric, heat / electric, limited)
+
+    def _rpm_delivering(self, heat_W: float, ambient_K: float, air_in_K: float, upper_rpm: float) -> float:
+        """The speed whose condenser heat at this air-in temperature is `heat_W` (linear in rpm without a
+        compressor map, a root find with one); `upper_rpm` where even that speed falls short."""
+        if self._psat is None:
+            return heat_W / self.per_rpm(ambient_K, air_in_K)[0]
+
+        def f(r: float) -> float:
+            return r * self.per_rpm(ambient_K, air_in_K, r)[0] - heat_W
+
+        if f(upper_rpm) <= 0.0:
+            return upper_rpm
+        return brentq(f, 0.0, upper_rpm, xtol=1e-9, rtol=1e-12)
 
     def rpm_for_heat(self, heat_W: float, ambient_K: float, entry_K: float,
                      air_flow_WpK: float) -> float:
@@ -105,4 +146,4 @@ class HeatPump:
         if heat_W <= 0.0:
             return 0.0
         air_in = entry_K + heat_W / air_flow_WpK
-        return heat_W / self.per_rpm(ambient_K, air_in)[0]
+        return self._rpm_delivering(heat_W, ambient_K, air_in, RPM_SEARCH_FACTOR * self.p.max_rpm)

@@ -145,3 +145,24 @@ def surrogate_backend(refrigerant: str, superheat_K: float = 0.0, subcooling_K: 
         if (c["refrigerant"], c["superheat_K"], c["subcooling_K"]) == (refrigerant, superheat_K, subcooling_K):
             return SurrogateBackend(c)
     return SurrogateBackend(fit(refrigerant, superheat_K, subcooling_K))
+
+
+PSAT_DEGREE = 12
+
+
+@lru_cache(maxsize=8)
+def saturation_pressure_fit(refrigerant: str) -> dict:
+    """Chebyshev fit of ln p_sat(T) (Pa) against CoolProp from 5 K above the triple point to 2 K below the
+    critical point, for the compressor's pressure ratio (:mod:`aevtool.models.compressor`)."""
+    import CoolProp.CoolProp as cp
+    lo = max(cp.PropsSI("Ttriple", refrigerant) + 5.0, 200.0)
+    hi = cp.PropsSI("Tcrit", refrigerant) - 2.0
+    t = _nodes(lo, hi, 60)
+    lnp = np.log([cp.PropsSI("P", "T", float(x), "Q", 1.0, refrigerant) for x in t])
+    return {"range_K": (lo, hi), "coef": C.chebfit(_to_unit(t, lo, hi), lnp, PSAT_DEGREE).tolist()}
+
+
+def ln_saturation_pressure(temp_K, fit: dict):
+    """ln of the saturation pressure in Pa at a temperature in K, from :func:`saturation_pressure_fit`
+    (plain arithmetic: symbolic temperatures too)."""
+    return _cheb(_to_unit(temp_K, *fit["range_K"]), fit["coef"])

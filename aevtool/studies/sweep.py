@@ -362,7 +362,7 @@ def _warm_worker() -> None:
     from ..params import load_preset
 
     p = load_preset("paper")
-    HeatPump(p.hvac).per_rpm(268.0, 300.0)
+    HeatPump(p.hvac).per_rpm(268.0, 300.0, 4000.0)
     import cvxpy  # noqa: F401
     import osqp  # noqa: F401
 

@@ -87,8 +87,8 @@ def heat_pump_checks(params: Params) -> list[Check]:
     out = []
     for amb, heat_ref, cop_ref, src in HEAT_PUMP_REFERENCES:
         air_in = 314.65 if "41.5" in src else 313.15
-        heat_per_rpm, electric_per_rpm = hp.per_rpm(amb, air_in)
         rpm = 2866.0 if "2866" in src else params.hvac.max_rpm
+        heat_per_rpm, electric_per_rpm = hp.per_rpm(amb, air_in, rpm)
         cop = heat_per_rpm / electric_per_rpm
         cond = "matched supply air and speed" if "2866" in src else "supply air 313.15 K assumed, full speed"
         out.append(Check(f"heat-pump COP at {amb - 273.15:+.0f} C", cop_ref, src, cop, "-", 0.25, note=cond))
@@ -193,7 +193,7 @@ def maps(params: Params, out: Path) -> list[Path]:
             o = hp.operate(rpm, amb, amb, flow)
             rows.append({"ambient_K": amb, "air_in_K": o.air_in_K, "rpm": o.rpm, "heat_W": o.heat_W,
                          "electric_W": o.electric_W, "cop": o.cop,
-                         "condenser_heat_W": o.rpm * hp.per_rpm(amb, o.air_in_K)[0],
+                         "condenser_heat_W": o.rpm * hp.per_rpm(amb, o.air_in_K, o.rpm)[0],
                          "suction_pressure_Pa": cp.saturation_pressure_Pa(amb - h.evaporator_approach_K)})
     hp_df = pd.DataFrame(rows)
     b = params.battery

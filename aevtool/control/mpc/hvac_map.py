@@ -39,7 +39,7 @@ class HVACMap:
 
             def power(q: float) -> float:
                 rpm = heat_pump.rpm_for_heat(q, amb, amb, air_flow_WpK)
-                return rpm * heat_pump.per_rpm(amb, amb + q / air_flow_WpK)[1]
+                return rpm * heat_pump.per_rpm(amb, amb + q / air_flow_WpK, rpm)[1]
 
             for j, f in enumerate(fractions):
                 q, h = f * q_max, 0.02 * q_max

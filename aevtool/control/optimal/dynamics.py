@@ -144,7 +144,7 @@ class StepModel:
         fit = surrogate_backend(p.hvac.refrigerant, p.hvac.superheat_K, p.hvac.subcooling_K)
         self.air_in_max_K = fit.fit_max_condensing_K - p.hvac.condenser_approach_K
         self.evap_min_K = fit.evap_range[0] + p.hvac.evaporator_approach_K
-        hp = HeatPump(p.hvac, backend=SymbolicSurrogate(fit))
+        hp = HeatPump(p.hvac, backend=SymbolicSurrogate(fit), exp=ca.exp)
         flow = air_stream_WpK(p.cabin)
         self.soc_range = soc_range
         ocv_V = piecewise_linear(bat.ocv.soc, bat.ocv.ocv_V, *soc_range)
@@ -156,7 +156,7 @@ class StepModel:
         x0, v0, soc0, vc0, tb0, tc0 = (y[i] for i in range(6))
         veh, b = p.vehicle, p.battery
         n_cells = bat.n_cells
-        heat_per_rpm, electric_per_rpm = hp.per_rpm(amb[0], air_in)
+        heat_per_rpm, electric_per_rpm = hp.per_rpm(amb[0], air_in, rpm)
         entry = air_entry_temp_K(p.cabin, tc0, amb[0])
         hvac_W = rpm * electric_per_rpm
         fixed_W = hvac_W + ptc + p.auxiliary.power_W
