@@ -158,7 +158,13 @@ def test_the_compressor_map_falls_with_pressure_ratio_and_is_the_published_regre
     """The Engelpracht rotary-compressor regressions at a point of their fit (pi 4.54, 64.4 rev/s, T1 263.86 K:
     lambda is its constant a_1), falling with pressure ratio, held above pi = 8; the constant map is the
     paper's."""
-    from aevtool.models.compressor import isentropic_efficiency, volumetric_efficiency
+    from aevtool.models.compressor import efficiencies
+
+    def isentropic_efficiency(*a):
+        return efficiencies(*a)[0]
+
+    def volumetric_efficiency(*a):
+        return efficiencies(*a)[1]
 
     h = params.hvac.__class__(**{**params.hvac.__dict__, "compressor_map": "engelpracht2017"})
     rpm = 64.41071 * 60.0
@@ -171,7 +177,7 @@ def test_the_compressor_map_falls_with_pressure_ratio_and_is_the_published_regre
 
 
 def test_the_saturation_pressure_fit_is_coolprops():
-    """The pressure ratio's ln p_sat(T) fit against CoolProp over the cycle's range, to 1e-5."""
+    """The pressure ratio's ln p_sat(T) fit against CoolProp from 200 K to 2 K below the critical point, to 1e-5."""
     import math
 
     import CoolProp.CoolProp as CP
@@ -179,6 +185,7 @@ def test_the_saturation_pressure_fit_is_coolprops():
     from aevtool.models.refrigerant_surrogate import ln_saturation_pressure, saturation_pressure_fit
 
     fit = saturation_pressure_fit("R134a")
-    for t in range(205, 372, 3):
-        assert math.exp(ln_saturation_pressure(float(t), fit)) == pytest.approx(CP.PropsSI("P", "T", t, "Q", 1, "R134a"),
+    lo, hi = fit["range_K"]
+    for t in np.linspace(lo, hi, 200):
+        assert math.exp(ln_saturation_pressure(float(t), fit)) == pytest.approx(CP.PropsSI("P", "T", float(t), "Q", 1, "R134a"),
                                                                                rel=1e-5)

@@ -26,7 +26,7 @@ from __future__ import annotations
 
 from ..params import COMPRESSOR_MAPS, HVACParams
 
-__all__ = ["COMPRESSOR_MAPS", "isentropic_efficiency", "volumetric_efficiency"]
+__all__ = ["COMPRESSOR_MAPS", "efficiencies"]
 
 PRESSURE_RATIO_FIT_MAX = 8.0
 SPEED_HELD_ABOVE_RPM = 8000.0   # beyond the paper's top speed the regressions are held (lambda would turn negative)
@@ -37,8 +37,9 @@ def _held(value, top: float):
     return 0.5 * (value + top - abs(value - top))
 
 
-def isentropic_efficiency(p: HVACParams, pressure_ratio, rpm, suction_K):
-    """Isentropic efficiency (h2s - h1) / (h2 - h1) of the compressor, -.
+def efficiencies(p: HVACParams, pressure_ratio, rpm, suction_K):
+    """The compressor's isentropic efficiency (h2s - h1) / (h2 - h1) and volumetric efficiency (delivered
+    over swept suction volume), both -.
 
     Parameters
     ----------
@@ -50,31 +51,18 @@ def isentropic_efficiency(p: HVACParams, pressure_ratio, rpm, suction_K):
         Compressor speed, rpm.
     suction_K : float
         Suction temperature T1, K.
+
+    Returns
+    -------
+    (eta_is, eta_vol) : tuple
     """
     if p.compressor_map == "constant":
-        return p.isentropic_efficiency
+        return p.isentropic_efficiency, p.volumetric_efficiency
+    pi = _held(pressure_ratio, PRESSURE_RATIO_FIT_MAX)
     n = _held(rpm, SPEED_HELD_ABOVE_RPM) / 60.0
-    pressure_ratio = _held(pressure_ratio, PRESSURE_RATIO_FIT_MAX)
-    return 0.5816 + 0.002604 * n - 1.515e-7 * n * n * n - 0.00473 * pressure_ratio * pressure_ratio
-
-
-def volumetric_efficiency(p: HVACParams, pressure_ratio, rpm, suction_K):
-    """Volumetric efficiency (delivered over swept suction volume) of the compressor, -.
-
-    Parameters
-    ----------
-    p : HVACParams
-        Heat-pump parameters.
-    pressure_ratio : float
-        p_condensing / p_evaporating, -.
-    rpm : float
-        Compressor speed, rpm.
-    suction_K : float
-        Suction temperature T1, K.
-    """
-    if p.compressor_map == "constant":
-        return p.volumetric_efficiency
-    x_pi = (_held(pressure_ratio, PRESSURE_RATIO_FIT_MAX) - 4.54069) / 1.63495
+    eta_is = 0.5816 + 0.002604 * n - 1.515e-7 * n * n * n - 0.00473 * pi * pi
+    x_pi = (pi - 4.54069) / 1.63495
     x_t = (suction_K - 263.86428) / 8.43797
-    x_n = (_held(rpm, SPEED_HELD_ABOVE_RPM) / 60.0 - 64.41071) / 20.81378
-    return 0.80179 - 0.05210 * x_pi + 3.21616e-4 * x_t * x_pi - 0.00494 * x_t + 0.04981 * x_n - 0.02190 * x_n * x_n
+    x_n = (n - 64.41071) / 20.81378
+    eta_vol = 0.80179 - 0.05210 * x_pi + 3.21616e-4 * x_t * x_pi - 0.00494 * x_t + 0.04981 * x_n - 0.02190 * x_n * x_n
+    return eta_is, eta_vol

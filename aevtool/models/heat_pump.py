@@ -22,7 +22,7 @@ from dataclasses import dataclass
 from scipy.optimize import brentq
 
 from ..params import HVACParams
-from .compressor import isentropic_efficiency, volumetric_efficiency
+from .compressor import efficiencies
 from .refrigerant import NORMAL_BOILING_K, ThermoBackend, coolprop_backend
 
 AIR_IN_MAX_ABOVE_ENTRY_K = 90.0
@@ -83,8 +83,7 @@ class HeatPump:
                 raise ValueError("per_rpm needs the compressor speed with hvac.compressor_map = "
                                  f"{p.compressor_map!r}")
             pr = self.pressure_ratio(ambient_K, air_in_K)
-            eta_is = isentropic_efficiency(p, pr, rpm, evap + p.superheat_K)
-            eta_vol = volumetric_efficiency(p, pr, rpm, evap + p.superheat_K)
+            eta_is, eta_vol = efficiencies(p, pr, rpm, evap + p.superheat_K)
         m = p.displacement_m3 / 60.0 * eta_vol * t.suction_density_kgpm3
         work = t.dh_isentropic_Jpkg / eta_is
         heat = m * (t.h1_Jpkg + work - t.h3_Jpkg)

@@ -147,7 +147,7 @@ def surrogate_backend(refrigerant: str, superheat_K: float = 0.0, subcooling_K: 
     return SurrogateBackend(fit(refrigerant, superheat_K, subcooling_K))
 
 
-PSAT_DEGREE = 12
+PSAT_DEGREE = 16
 
 
 @lru_cache(maxsize=8)
