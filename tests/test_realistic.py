@@ -78,3 +78,16 @@ def test_at_243_K_only_the_car_with_a_ptc_holds_the_cabin(params, realistic):
     for name, r in runs.items():
         if meets_requirements(r.summary):
             assert opt["energy_J"]["chemical"] <= r.summary["energy_J"]["chemical"] * (1 + 1e-4), name
+
+
+def test_the_case_study_reports_say_what_the_preset_changes(params, realistic):
+    """The realistic preset's note, computed from its values: the resistance factors at the start, the heat
+    pump with the compressor map against the paper's constants, the PTC; none for the paper preset."""
+    from aevtool.models.battery import r0_at_ohm
+    from aevtool.studies.case_studies import case_study_1, preset_note
+
+    sc = case_study_1()
+    note = preset_note(realistic, sc)
+    f0 = r0_at_ohm(realistic.battery, sc.initial.battery_temp_K) / realistic.battery.r0_ohm
+    assert f"{f0:.2f} and" in note and "engelpracht2017" in note and "7 kW PTC" in note
+    assert preset_note(params, sc) == ""

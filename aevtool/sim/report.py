@@ -172,7 +172,7 @@ def summary_rows(summary: dict) -> list[tuple[str, str]]:
         ("battery on arrival", f"{fmt(summary['final_battery_temp_K'], 'K', 5)} (ready: {fmt(summary['battery_ready'])})"),
         ("cabin comfort violation", fmt(summary["cabin_comfort_violation_Ks"], "K s")),
     ]
-    for k in ("propulsion", "hvac", "heater", "auxiliary", "total", "chemical", "joule"):
+    for k in ("propulsion", "hvac", "ptc", "heater", "auxiliary", "total", "chemical", "joule"):
         rows.append((f"energy: {k}", f"{e[k] / J_PER_KWH:.3f} kWh"))
     rows.append(("energy per km", fmt(summary["energy_Wh_per_km"], "Wh/km", 4)))
     ch = summary.get("charge")

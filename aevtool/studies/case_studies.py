@@ -99,19 +99,33 @@ def preset_note(params: Params, sc: Scenario) -> str:
     """
     from ..models.battery import r0_at_ohm, r1_at_ohm
 
-    b = params.battery
-    if not (b.r0_activation_K or b.r1_activation_K):
+    b, h = params.battery, params.hvac
+    notes = []
+    if b.r0_activation_K or b.r1_activation_K:
+        t0 = sc.initial.battery_temp_K
+        text = (f"the cells' R0 and R1 follow their temperature (Arrhenius, theta {b.r0_activation_K:.0f} K and "
+                f"{b.r1_activation_K:.0f} K): at the start's {t0:.2f} K they are {r0_at_ohm(b, t0) / b.r0_ohm:.2f} and "
+                f"{r1_at_ohm(b, t0) / b.r1_ohm:.2f} times their {b.resistance_ref_K:.2f} K values")
+        if sc.battery_window_K:
+            lo = sc.battery_window_K[0]
+            text += f", in the battery window ({lo:.2f} K) {r0_at_ohm(b, lo) / b.r0_ohm:.2f} and {r1_at_ohm(b, lo) / b.r1_ohm:.2f}"
+        notes.append(text + " (every strategy's Joule heat is in its report)")
+    if h.compressor_map != "constant":
+        amb = float(np.mean(_ambient_range(sc)))
+        flow = air_stream_WpK(params.cabin)
+        ours = HeatPump(h).operate(h.max_rpm, amb, amb, flow)
+        paper = HeatPump(params.replace(hvac={"compressor_map": "constant"}).hvac).operate(h.max_rpm, amb, amb, flow)
+        notes.append(f"the compressor's efficiencies follow pressure ratio and speed (`{h.compressor_map}`): at the trip's "
+                     f"mean ambient ({amb:.2f} K) and full speed the heat pump gives {ours.heat_W / 1e3:.2f} kW at COP "
+                     f"{ours.cop:.2f}, against {paper.heat_W / 1e3:.2f} kW at COP {paper.cop:.2f} with the paper's constants")
+    if h.ptc_max_power_W > 0:
+        notes.append(f"a {h.ptc_max_power_W / 1e3:g} kW PTC air heater backs the heat pump (its energy is the `ptc` row of "
+                     "each report)")
+    if h.min_rpm > 0:
+        notes.append(f"the compressor stops below {h.min_rpm:.0f} rpm")
+    if not notes:
         return ""
-    t0 = sc.initial.battery_temp_K
-    parts = [f"Preset `{params.preset}`: the cells' R0 and R1 follow their temperature (Arrhenius, theta "
-             f"{b.r0_activation_K:.0f} K and {b.r1_activation_K:.0f} K; docs/parameters.md). At the start's {t0:.2f} K "
-             f"they are {r0_at_ohm(b, t0) / b.r0_ohm:.2f} and {r1_at_ohm(b, t0) / b.r1_ohm:.2f} times their "
-             f"{b.resistance_ref_K:.2f} K values"]
-    if sc.battery_window_K:
-        lo = sc.battery_window_K[0]
-        parts.append(f", in the battery window ({lo:.2f} K) {r0_at_ohm(b, lo) / b.r0_ohm:.2f} and "
-                     f"{r1_at_ohm(b, lo) / b.r1_ohm:.2f}")
-    return "".join(parts) + "; every strategy's Joule heat is in its report."
+    return f"Preset `{params.preset}` (docs/parameters.md): " + "; ".join(notes) + "."
 
 
 def case_1_intro(sc: Scenario) -> str:
