@@ -151,7 +151,8 @@ def test_validate_writes_every_check_with_its_source(params, tmp_path, capsys):
     checks = json.loads((tmp_path / "validation.json").read_text())
     by = {c["quantity"]: c for c in checks}
     assert all(set(c) >= {"quantity", "reference", "source", "ours", "error", "tolerance", "verdict"} for c in checks)
-    assert all(by[q]["verdict"] == "pass" for q in by if q.startswith("R134a"))
+    assert all(by[q]["verdict"] == "pass" for q in by if q.startswith(("R134a", "R1234yf")))
+    assert sum(q.startswith("R1234yf") for q in by) == 3
     assert by["pack temperature after 1200 s parked (300 K at 263 K ambient)"]["verdict"] == "pass"
     # the paper preset's resistances do not follow temperature: against the LG M50T table they fail, and say why
     r0_cold = by["cell R0 at 263.15 K over R0 at 298.15 K"]

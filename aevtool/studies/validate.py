@@ -25,6 +25,9 @@ NIST = "NIST Chemistry WebBook / REFPROP reference values for R134a (saturation 
 R134A_SATURATION = [("normal boiling point", 247.08, 101_325.0), ("0 C", 273.15, 292_800.0),
                     ("25 C", 298.15, 665_800.0), ("40 C", 313.15, 1_016_600.0)]
 R134A_CRITICAL = (374.21, 4_059_300.0)
+# R1234yf (the low-GWP successor of R134a): critical point and normal boiling point
+R1234YF_REFERENCE = (367.85, 3_382_200.0, 243.7)
+R1234YF_SOURCE = "Richter, McLinden, Lemmon, J. Chem. Eng. Data 56 (2011) 3254: R1234yf critical point; normal boiling point"
 # published automotive heat-pump measurements, heating mode: ambient K, heat W (or None), COP, source
 HEAT_PUMP_REFERENCES = [
     (268.15, 3600.0, 3.2, "Tang, Guo, Li, Jiang, Energies 2020: EV heat pump AC system, bench test, -5 C"),
@@ -68,13 +71,18 @@ class Check:
 
 
 def refrigerant_checks(params: Params) -> list[Check]:
-    """CoolProp's R134a (the heat pump's backend) against reference saturation states."""
+    """CoolProp's R134a (the heat pump's backend) and R1234yf against reference saturation states."""
     import CoolProp.CoolProp as CP
 
     out = [Check(f"R134a saturation pressure, {name}", p_ref, NIST, CP.PropsSI("P", "T", t, "Q", 0, "R134a"),
                  "Pa", 5e-3) for name, t, p_ref in R134A_SATURATION]
     out.append(Check("R134a critical temperature", R134A_CRITICAL[0], NIST, CP.PropsSI("Tcrit", "R134a"), "K", 1e-3))
     out.append(Check("R134a critical pressure", R134A_CRITICAL[1], NIST, CP.PropsSI("pcrit", "R134a"), "Pa", 5e-3))
+    tc, pc, nbp = R1234YF_REFERENCE
+    out += [Check("R1234yf critical temperature", tc, R1234YF_SOURCE, CP.PropsSI("Tcrit", "R1234yf"), "K", 1e-3),
+            Check("R1234yf critical pressure", pc, R1234YF_SOURCE, CP.PropsSI("pcrit", "R1234yf"), "Pa", 5e-3),
+            Check("R1234yf normal boiling point", nbp, R1234YF_SOURCE, CP.PropsSI("T", "P", 101325.0, "Q", 0, "R1234yf"),
+                  "K", 1e-3)]
     return out
 
 
