@@ -272,4 +272,4 @@ def charge_time_values(params: Params, fit) -> dict:
 def proximal_values(h: Horizon) -> dict:
     """The previous plan's decisions, which a small proximal term keeps the new plan near."""
     return {"fm_bar": h.along_plan("fm_N") * KJ, "ph_bar": h.along_plan("ph_W") * KJ,
-            "q_bar": h.along_plan("q_W") * KJ}
+            "q_bar": h.along_plan("q_W") * KJ, "pc_bar": h.along_plan("pc_W") * KJ}

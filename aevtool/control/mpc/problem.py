@@ -20,7 +20,8 @@ SOC_SCALE = 1e-3                      # the SoC variable is in per mille
 # The time tangents make the speed problem piecewise linear, so among equally good speed profiles
 # one is picked by a small penalty on kinetic-energy changes between nodes (kJ per (100 kJ)^2).
 SPEED_SMOOTHING = 1.0
-PROXIMAL_WEIGHTS = (1e-2, 1e-3, 1e-3)  # kJ/kN^2, kJ/kW^2, kJ/kW^2
+PROXIMAL_WEIGHTS = (1e-2, 1e-3, 1e-3)  # kJ/kN^2 (force), kJ/kW^2 (heater), kJ/kW^2 (heat pump and PTC, which the
+#                                        compressor map makes nearly as costly per kW: the term picks one split)
 
 
 @lru_cache(maxsize=16)
@@ -88,7 +89,7 @@ class MPCProblem:
             self.ct_soc = P(nonneg=True)                 # charging-time cost per per mille of arrival SoC, kJ
             self.ct_hinge = P(nonneg=True)               # ... per K of arrival temperature below ct_T, kJ/K
             self.ct_T = P()                              # the temperature above which the cells charge fastest, K
-        self.fm_bar, self.ph_bar, self.q_bar = P(n), P(n), P(n)
+        self.fm_bar, self.ph_bar, self.q_bar, self.pc_bar = P(n), P(n), P(n), P(n)
         V = lambda shape=(), **kw: cp.Variable(shape, **kw)  # noqa: E731
         # States are offset and scaled to O(1)-O(10) for OSQP's sake; E, Tb, Tc, soc are expressions
         # in kJ, K, K and per unit.
@@ -148,7 +149,8 @@ class MPCProblem:
                      + SPEED_SMOOTHING * cp.sum_squares(self._e[1:] - self._e[:-1])
                      + PROXIMAL_WEIGHTS[0] * cp.sum_squares(self.Fm - self.fm_bar)
                      + PROXIMAL_WEIGHTS[1] * cp.sum_squares(self.Ph - self.ph_bar)
-                     + PROXIMAL_WEIGHTS[2] * cp.sum_squares(self.Q - self.q_bar))
+                     + PROXIMAL_WEIGHTS[2] * cp.sum_squares(self.Q - self.q_bar)
+                     + PROXIMAL_WEIGHTS[2] * cp.sum_squares(self.Pc - self.pc_bar))
         if charge_time:
             objective = objective + self.ct_hinge * self.ct_h - self.ct_soc * self._soc[n]
         self.problem = cp.Problem(cp.Minimize(objective), cons)
