@@ -157,7 +157,11 @@ def test_validate_writes_every_check_with_its_source(params, tmp_path, capsys):
     # the paper preset's resistances do not follow temperature: against the LG M50T table they fail, and say why
     r0_cold = by["cell R0 at 263.15 K over R0 at 298.15 K"]
     assert r0_cold["verdict"] == "FAIL" and r0_cold["ours"] == 1.0 and "do not depend" in r0_cold["note"]
-    assert by["drive-cycle Wh/mi at 293 K and 266 K"]["verdict"] == "no reference"
+    assert by["drive-cycle Wh/mi of a comparable car"]["verdict"] == "no reference"
+    # the cold range loss is our own warm-against-cold ratio over the same cycles, held against AAA's figure
+    loss = by["driving range lost at 20 F (cabin heated) against 75 F, UDDS + HWFET"]
+    assert loss["reference"] == 0.41 and "AAA" in loss["source"] and 0.0 < loss["ours"] < 1.0
+    assert (tmp_path / "figures" / "drive_cycles.png").stat().st_size > 0
     from aevtool.params import load_preset
     from aevtool.studies.validate import resistance_checks
 

@@ -38,6 +38,9 @@ HEAT_PUMP_REFERENCES = [
 # EPA test car list, Tesla Model 3 RWD coast-down: F = A + B v + C v^2
 ROAD_LOAD_REF = {"A_N": 165.3, "C_NpMPS2": 0.3205, "source": "EPA test car list, Tesla Model 3 RWD coast-down"}
 INL_COLD_REDUCTION = 0.36
+AAA_RANGE_LOSS = 0.41
+AAA_AMBIENTS_K = (266.48, 297.04)   # 20 F and 75 F
+AAA_CYCLES = ("udds", "hwfet")
 
 
 @dataclass
@@ -157,9 +160,38 @@ def vehicle_checks(params: Params) -> list[Check]:
     a = v.rolling_coeff * v.mass_kg * v.gravity_mps2
     c = 0.5 * v.air_density_kgpm3 * v.frontal_area_m2 * v.drag_coeff
     return [Check("road load A (rolling)", ROAD_LOAD_REF["A_N"], ROAD_LOAD_REF["source"], a, "N", 0.10),
-            Check("road load C (aerodynamic)", ROAD_LOAD_REF["C_NpMPS2"], ROAD_LOAD_REF["source"], c, "N/(m/s)^2", 0.10),
-            Check("drive-cycle Wh/mi at 293 K and 266 K", None, "no published per-cycle consumption of a comparable car "
-                  "is at hand", None, "Wh/mi", None, note="`aevtool drive-cycle` reports ours")]
+            Check("road load C (aerodynamic)", ROAD_LOAD_REF["C_NpMPS2"], ROAD_LOAD_REF["source"], c, "N/(m/s)^2", 0.10)]
+
+
+def drive_cycle_energy(params: Params) -> dict[tuple[str, float], float]:
+    """Wh per mile of each shipped city and highway cycle (UDDS, HWFET) at the AAA test's two ambients, the
+    car cold-soaked and its cabin thermostat on (`aevtool drive-cycle`'s runs)."""
+    from ..control.baselines import SpeedTraceFollower
+    from ..sim.simulate import simulate
+    from ..units import J_PER_WH, M_PER_MILE
+    from .drive_cycle import cycle_scenario, load_cycle
+
+    out = {}
+    for name in AAA_CYCLES:
+        cycle = load_cycle(name)
+        for t in AAA_AMBIENTS_K:
+            s = simulate(params, cycle_scenario(name, cycle, t), SpeedTraceFollower()).summary
+            out[(name, t)] = s["energy_J"]["total"] / J_PER_WH / (s["distance_m"] / M_PER_MILE)
+    return out
+
+
+def range_checks(params: Params, energy: dict[tuple[str, float], float]) -> list[Check]:
+    """The range lost at 20 F with the cabin heated against 75 F, over the city and highway cycles together,
+    against AAA's fleet test; no reference for the absolute Wh/mi of a comparable car is at hand."""
+    warm, cold = AAA_AMBIENTS_K[1], AAA_AMBIENTS_K[0]
+    per_mile = {t: float(np.mean([energy[(c, t)] for c in AAA_CYCLES])) for t in AAA_AMBIENTS_K}
+    loss = 1.0 - per_mile[warm] / per_mile[cold]
+    return [Check("driving range lost at 20 F (cabin heated) against 75 F, UDDS + HWFET", AAA_RANGE_LOSS,
+                  "AAA, 'Cold weather and EV range' (2019): 41 % on average over five EVs, dynamometer city and "
+                  "highway cycles, 20 F, cabin heated", loss, "-", 0.15, absolute=True,
+                  note=f"ours: {per_mile[warm]:.0f} Wh/mi at 75 F, {per_mile[cold]:.0f} Wh/mi at 20 F"),
+            Check("drive-cycle Wh/mi of a comparable car", None, "no published per-cycle consumption of a comparable car "
+                  "is at hand", per_mile[warm], "Wh/mi", None, note="figures/drive_cycles.png shows ours per cycle")]
 
 
 def charging_checks(params: Params) -> list[Check]:
@@ -212,6 +244,22 @@ def maps(params: Params, out: Path) -> list[Path]:
     return [out / "heat_pump_map.csv", out / "battery_map.csv"]
 
 
+def drive_cycle_figure(energy: dict[tuple[str, float], float]):
+    """Wh/mi per cycle at the two ambients (bars)."""
+
+    def draw(plt):
+        fig, a = plt.subplots(figsize=(6, 3.5))
+        for i, t in enumerate(AAA_AMBIENTS_K):
+            a.bar([j + 0.4 * i for j in range(len(AAA_CYCLES))], [energy[(c, t)] for c in AAA_CYCLES], width=0.4,
+                  label=f"{(t - 273.15) * 9 / 5 + 32:.0f} F ({t:.2f} K)")
+        a.set_xticks([j + 0.2 for j in range(len(AAA_CYCLES))], [c.upper() for c in AAA_CYCLES])
+        a.set_ylabel("Wh/mi at the pack")
+        a.legend(fontsize=8)
+        return fig
+
+    return draw
+
+
 def resistance_figure(params: Params):
     """R0 and R1 over their reference values against temperature: the preset's law and the source table."""
     from ..models.battery import FIT_R1_MAX_OHM, load_resistance_table, r0_at_ohm, r1_at_ohm
@@ -241,11 +289,12 @@ def resistance_figure(params: Params):
 
 
 def run_validate(params: Params, out: Path) -> list[Check]:
-    """Run every check; write report.md, validation.json, the maps and figures/cop.png into `out`."""
+    """Run every check; write report.md, validation.json, the maps and the figures into `out`."""
     out = Path(out)
     clear_previous_outputs(out)
+    cycles = drive_cycle_energy(params)
     checks = (refrigerant_checks(params) + heat_pump_checks(params) + battery_checks(params)
-              + vehicle_checks(params) + charging_checks(params))
+              + vehicle_checks(params) + range_checks(params, cycles) + charging_checks(params))
     files = maps(params, out)
     hp_map = __import__("pandas").read_csv(out / "heat_pump_map.csv")
 
@@ -262,6 +311,7 @@ def run_validate(params: Params, out: Path) -> list[Check]:
 
     atomic_write(out / "figures" / "cop.png", figure_saver(cop_figure))
     atomic_write(out / "figures" / "resistance.png", figure_saver(resistance_figure(params)))
+    atomic_write(out / "figures" / "drive_cycles.png", figure_saver(drive_cycle_figure(cycles)))
     rows = [[c.quantity, "n/a" if c.reference is None else f"{c.reference:.6g} {c.unit}",
              "n/a" if c.ours is None else f"{c.ours:.6g} {c.unit}",
              "n/a" if c.error is None else (f"{c.error:+.3g}" if c.absolute else f"{100 * c.error:+.2f} %"),
@@ -274,10 +324,11 @@ def run_validate(params: Params, out: Path) -> list[Check]:
                       table(["quantity", "reference", "aevtool", "error", "tolerance", "verdict", "source"], rows), "",
                       "![Heating COP against ambient](figures/cop.png)", "",
                       "![Cell resistance against temperature](figures/resistance.png)", "",
+                      "![Wh/mi per drive cycle at 20 F and 75 F](figures/drive_cycles.png)", "",
                       "Maps: `heat_pump_map.csv` (the heat pump with fresh air at each ambient and speed), "
                       "`battery_map.csv` (the cell's ECM by temperature and SoC).", ""])
     atomic_write_text(out / "report.md", text)
     atomic_write_text(out / "validation.json", json.dumps(jsonable([c.as_dict() for c in checks]), indent=2) + "\n")
-    record_outputs(out, files + [out / "figures" / "cop.png", out / "figures" / "resistance.png", out / "report.md",
-                                 out / "validation.json"])
+    record_outputs(out, files + [out / "figures" / "cop.png", out / "figures" / "resistance.png",
+                                 out / "figures" / "drive_cycles.png", out / "report.md", out / "validation.json"])
     return checks
