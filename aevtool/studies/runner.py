@@ -170,7 +170,8 @@ def verdicts(results: dict[str, SimResult]) -> list[str]:
 
 def run_strategies(params: Params, scenario: Scenario, names: list[str], dt: float = 1.0) -> dict[str, SimResult]:
     """Simulate strategies by name, the closed-loop ones first; the optimum (``"optimal"``) starts IPOPT from
-    the distance-preheat run when there is one.
+    the MPC's run when there is one (the nearest to it: about half the iterations), else the distance-preheat
+    run.
 
     Parameters
     ----------
@@ -190,7 +191,7 @@ def run_strategies(params: Params, scenario: Scenario, names: list[str], dt: flo
     """
     results = {name: run_one(params, scenario, name, dt) for name in names if name != REFERENCE}
     if REFERENCE in names:
-        guess = results.get(GUESS_STRATEGY)
+        guess = results.get("mpc") or results.get(GUESS_STRATEGY)
         print(f"{scenario.command} {REFERENCE}: solving the whole trip (CasADi + IPOPT) ...", file=sys.stderr, flush=True)
         results[REFERENCE] = run_one(params, scenario, make_strategy(REFERENCE, guess=guess), dt)
     return {name: results[name] for name in names}
