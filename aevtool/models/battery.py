@@ -84,14 +84,14 @@ def resistance_factor(activation_K: float, temp_K, ref_K: float, exp=None):
     ----------
     activation_K : float
         theta, K (0: no temperature dependence).
-    temp_K : float
-        Cell temperature, K (symbolic values with their `exp`).
+    temp_K : float or None
+        Cell temperature, K (symbolic values with their `exp`); None for the reference temperature.
     ref_K : float
         Temperature the resistance is given at, K.
     exp : callable, optional
         Exponential for the argument type (default: math.exp for a number, numpy.exp for an array).
     """
-    if activation_K == 0.0:
+    if activation_K == 0.0 or temp_K is None:
         return 1.0
     if exp is None:
         exp = np.exp if np.ndim(temp_K) else math.exp
@@ -111,8 +111,6 @@ def r0_at_ohm(p: BatteryParams, temp_K=None, exp=None):
     exp : callable, optional
         Exponential for the argument type (see :func:`resistance_factor`).
     """
-    if temp_K is None:
-        return p.r0_ohm
     return p.r0_ohm * resistance_factor(p.r0_activation_K, temp_K, p.resistance_ref_K, exp)
 
 
@@ -128,8 +126,6 @@ def r1_at_ohm(p: BatteryParams, temp_K=None, exp=None):
     exp : callable, optional
         Exponential for the argument type (see :func:`resistance_factor`).
     """
-    if temp_K is None:
-        return p.r1_ohm
     return p.r1_ohm * resistance_factor(p.r1_activation_K, temp_K, p.resistance_ref_K, exp)
 
 
@@ -151,7 +147,6 @@ class Battery:
         self.p = p
         self.ocv = load_ocv(p.ocv_table)
         self.n_cells = p.n_cells
-        self.tau_s = p.r1_ohm * p.c1_F
         self._exp = exp
         self._ocv_table = Tabulated(self.ocv.soc, self.ocv.ocv_V)
 
@@ -209,6 +204,11 @@ class Battery:
     def joule_heat_cell_W(self, vc_V, cell_current_A, temp_K=None):
         """Heat released in the cell's two resistors, I^2 R0 + V_c^2 / R1, in W (at `temp_K`, K)."""
         return cell_current_A * cell_current_A * self.r0_ohm(temp_K) + vc_V * vc_V / self.r1_ohm(temp_K)
+
+    def steady_resistance_ohm(self, temp_K=None):
+        """R0 + R1 in ohm at a cell temperature in K: the cell's resistance to a held current once the RC
+        branch has settled."""
+        return self.r0_ohm(temp_K) + self.r1_ohm(temp_K)
 
     def steady_joule_heat_cell_W(self, cell_current_A, temp_K=None):
         """Joule heat in W at a held current with the RC branch settled (V_c = I R1): I^2 (R0 + R1)."""

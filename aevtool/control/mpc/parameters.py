@@ -146,8 +146,7 @@ def plan_joule_pack_W(battery: Battery, h: Horizon) -> np.ndarray:
 
 def plan_pack_voltage_V(battery: Battery, h: Horizon, cell_ocv_V: np.ndarray) -> np.ndarray:
     """The pack's terminal voltage along the previous plan, V: OCV - (R0 + R1) I at its current."""
-    r = battery.r0_ohm(h.battery_temp_K) + battery.r1_ohm(h.battery_temp_K)
-    return battery.pack_voltage_V(cell_ocv_V - r * h.i_cell_A)
+    return battery.pack_voltage_V(cell_ocv_V - battery.steady_resistance_ohm(h.battery_temp_K) * h.i_cell_A)
 
 
 def battery_thermal_values(params: Params, battery: Battery, state: PlantState, h: Horizon,
@@ -227,7 +226,7 @@ def chemical_per_terminal(battery: Battery, h: Horizon, cell_ocv_V: np.ndarray) 
     """The cells' chemical energy per unit of terminal energy at the margin, along the previous plan:
     d(OCV I)/dP with P = (OCV - I (R0 + R1)) I (eq. 9-10, the RC branch settled), OCV / (OCV - 2 I (R0 + R1)).
     Above 1 by the Joule loss that one more kW of load costs at the plan's current."""
-    r = battery.r0_ohm(h.battery_temp_K) + battery.r1_ohm(h.battery_temp_K)
+    r = battery.steady_resistance_ohm(h.battery_temp_K)
     return cell_ocv_V / np.maximum(cell_ocv_V - 2.0 * h.i_cell_A * r, 0.5 * cell_ocv_V)
 
 
