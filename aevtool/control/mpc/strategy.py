@@ -31,6 +31,7 @@ from ...params import Params
 from ...sim import lower_level
 from ...sim.plant import Command, PlantState
 from ...sim.scenario import Scenario
+from ...sim.simulate import ForceRateLimit
 from ...sim.strategy import StrategyBase
 from . import parameters
 from .hvac_map import HVACMap
@@ -124,7 +125,9 @@ class MPCStrategy(StrategyBase):
             self.charge_fit = fit_charge_time(params, float(scenario.ambient_K(scenario.deadline_s)))
             self.notes.append(f"value of time {m.time_value_kW:g} kWh per hour at the charger: the battery window is "
                               f"priced by the predicted charging time (fit within {self.charge_fit.max_error_s:.0f} s)")
-        self.applied_force_N = None
+        # the comfort limit on force changes, as the simulator applies it: the QP holds it to its
+        # tolerance, the command is then limited exactly (and the limiter remembers the force applied)
+        self.force_limit = ForceRateLimit(scenario.force_rate_max_Nps, dt)
         self.plan = self._initial_plan(s0, mean_speed)
         for _ in range(self.iterations_at_start):
             self._solve(s0, record=False)
@@ -178,7 +181,7 @@ class MPCStrategy(StrategyBase):
                   **parameters.time_values(p, sc, s, h, self.time_tangent_E_kJ),
                   **parameters.requirement_values(p, sc, h),
                   **parameters.weight_values(p, h, parameters.chemical_per_terminal(self.battery, h, cell_ocv)),
-                  **parameters.force_rate_values(sc, h, self.applied_force_N),
+                  **parameters.force_rate_values(sc, h, self.force_limit.previous_N),
                   **parameters.proximal_values(h), **parameters.charge_time_values(p, self.charge_fit),
                   **self.nominal}
         return values, {"x": h.x, "t": h.t_nodes, "dt": h.dt, "ocv_pack": ocv_pack}
@@ -250,11 +253,7 @@ class MPCStrategy(StrategyBase):
             heater_W = float(np.interp(s.position_m, plan["x"], plan["ph_W"]))
             heat_W = float(np.interp(s.position_m, plan["x"], plan["q_W"]))
             ptc_W = float(np.interp(s.position_m, plan["x"], plan["pc_W"]))
-        rate = self.scenario.force_rate_max_Nps
-        if rate is not None and self.applied_force_N is not None:  # the QP holds it to its tolerance; the limit is exact
-            force = min(max(force, self.applied_force_N - rate * self.dt), self.applied_force_N + rate * self.dt)
-        self.applied_force_N = force
-        return self.to_command(s, force, heater_W, heat_W, ptc_W)
+        return self.force_limit(self.to_command(s, force, heater_W, heat_W, ptc_W))[0]
 
     def to_command(self, s: PlantState, force_N: float, heater_W: float, heat_W: float, ptc_W: float = 0.0) -> Command:
         """Map decisions onto the paper's outputs through the inverse P laws.
