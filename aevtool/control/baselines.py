@@ -108,6 +108,8 @@ class Heuristic(StrategyBase):
         amb = self.scenario.ambient_K(state.time_s)
         need_W = (fresh_air_loss_WpK(p.cabin) * (t_set - amb)
                   + cabin_heat_capacity_JpK(p.cabin) * (t_set - state.cabin_temp_K) / PTC_RECOVERY_S)
+        if need_W <= 0.0:
+            return 0.0  # the heat pump's capacity cannot be less than nothing
         flow = air_stream_WpK(p.cabin)
         capacity_W = self.heat_pump.operate(p.hvac.max_rpm, amb, air_entry_temp_K(p.cabin, state.cabin_temp_K, amb),
                                             flow).heat_W

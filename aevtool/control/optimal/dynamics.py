@@ -172,7 +172,8 @@ class StepModel:
         def deriv(t, yy):
             x, v, soc, vc, tb, tc, ti = yy
             v = ca.fmax(v, 0.0)
-            e = ocv_V(soc) - vc
+            ocv = ocv_V(soc)
+            e = ocv - vc
             r0 = bat.r0_ohm(tb)
             i_cell = cell_current_from_emf_A(e, r0, (prop_W(v) + fixed_W) / n_cells, g, sqrt=ca.sqrt)
             v_cell = e - i_cell * r0
@@ -183,7 +184,7 @@ class StepModel:
             dtc, dti = cabin_derivatives_Kps(p.cabin, tc, ti, cabin_air_K, a)
             dv = (wheel - resistive_force_N(veh, v, profile_expr(grade, x))) / veh.mass_kg
             dy = (v, dv, dsoc, dvc, bat.thermal_derivative_Kps(tb, a, joule, heater_W), dtc, dti)
-            return dy, (ocv_V(soc) * i_cell * n_cells, prop_W(v) + fixed_W + heater_W, heater_W)
+            return dy, (ocv * i_cell * n_cells, prop_W(v) + fixed_W + heater_W, heater_W)
 
         y1, mean, _ = rk4_step(deriv, 0.0, [y[i] for i in range(len(STATES))], dt)
         e0 = ocv_V(soc0) - vc0

@@ -16,8 +16,8 @@ requirements are constraints, not prices:
 * the wheel-force change per step at most ``scenario.force_rate_max_Nps x dt``.
 
 The objective is the cells' chemical energy (OCV x current, the SoC used) or, as an option, the
-pack's terminal energy. IPOPT starts from a baseline's closed-loop run (distance-preheat), which is
-near-feasible.
+pack's terminal energy. IPOPT starts from a closed-loop run of the scenario (a comparison passes its
+MPC run; by default a distance-preheat run is simulated), which is near-feasible.
 """
 from __future__ import annotations
 
