@@ -9,8 +9,17 @@ import pytest
 
 from aevtool import cli
 from aevtool.models.battery import chemical_energy_J
-from aevtool.studies.trip import FEWEST_STOPS_SOC, drive_trip, power_class_kW, trip_charge_table
-from aevtool.studies.trip_plan import Station
+from aevtool.control.baselines import NAV_PREHEAT_LEAD_S
+from aevtool.studies.trip import (
+    DRIFT_SOC,
+    FEWEST_STOPS_SOC,
+    drift_row,
+    drive_trip,
+    planned_socs,
+    power_class_kW,
+    trip_charge_table,
+)
+from aevtool.studies.trip_plan import PackEnergy, Station
 
 AMBIENT_K = 263.15
 LIMIT_MPS = 29.0576   # 65 mph
@@ -32,10 +41,11 @@ def test_a_charger_is_read_at_its_power_class():
 def test_every_strategy_reaches_the_destination_above_its_reserve_and_its_books_add_up(realistic):
     """120 km at -10 C from SoC 0.3 past a 150 kW and a 50 kW charger: every strategy stops, arrives everywhere at
     or above the 10 % reserve, and its door-to-door time is its driving, charging and detours; each charge starts at
-    the leg's arrival SoC and draws from the grid at least the chemical energy it stores."""
+    the leg's arrival SoC and draws from the grid at least the chemical energy it stores; the MPC's joint plan is no
+    slower than planner + nav-preheat."""
     route = flat_route()
     table = trip_charge_table(realistic, STATIONS, AMBIENT_K)
-    pack = {}
+    pack, last_arrival = {}, {}
     for name in ("mpc", "nav-preheat", "charger-heat", "fewest-stops"):
         r = drive_trip(realistic, route, STATIONS, name, AMBIENT_K, 0.3, table=table)
         t = r.totals
@@ -51,8 +61,53 @@ def test_every_strategy_reaches_the_destination_above_its_reserve_and_its_books_
             if name == "fewest-stops":
                 assert leg.departure_soc >= FEWEST_STOPS_SOC - 1e-6
         pack[name] = t
+        if name != "fewest-stops":
+            last_arrival[name] = r.legs[-1].arrival_soc
     assert pack["fewest-stops"]["stops"] <= min(v["stops"] for v in pack.values())
-    assert pack["mpc"]["door_to_door_s"] <= pack["fewest-stops"]["door_to_door_s"]
+    # door to door, the MPC's joint plan is no slower than the planner with the car's rule, nor than fewest stops
+    assert pack["mpc"]["door_to_door_s"] <= pack["nav-preheat"]["door_to_door_s"] <= pack["fewest-stops"]["door_to_door_s"]
+    # the last stop charges to what the rest needs plus the reserve, on the consumption met: the end near the reserve
+    assert all(0.10 <= r < 0.13 for r in last_arrival.values()), last_arrival
+
+
+def test_a_leg_strays_from_its_plan_where_its_soc_leaves_the_plans_by_more_than_the_bound():
+    """The plan's SoC falls at the planner's consumption, and by the heat and detour it foresaw over the lead time
+    before the charger: a leg on it keeps to it; one that loses 0.03 more SoC from km 30 strays there; one that
+    strays only in the last 5 km keeps to it."""
+    pack_J, per_m = 75e3 * 3600.0, 200.0 * 3.6
+    x = np.arange(0.0, 80e3 + 1.0, 100.0)
+    lead_m = NAV_PREHEAT_LEAD_S * 25.0
+    extra = 0.02                                   # heat foreseen on the way, SoC
+    on_plan = 0.6 - per_m * x / pack_J - extra * np.clip((x - (80e3 - lead_m)) / lead_m, 0.0, 1.0)
+    plan = planned_socs(x, 0.0, 80e3, 0.6, on_plan[-1], per_m, PackEnergy.linear(pack_J), 25.0)
+    assert plan == pytest.approx(on_plan)
+    leg = lambda soc: pd.DataFrame({"position_m": x, "soc": soc})   # noqa: E731
+    assert drift_row(leg(on_plan), plan, 0.0, 80e3) is None
+    climb = on_plan - 0.03 * np.clip((x - 30e3) / 5e3, 0.0, 1.0)    # 0.03 more over km 30-35
+    k = drift_row(leg(climb), plan, 0.0, 80e3)
+    assert k is not None and 30e3 < x[k] < 35e3 and abs(climb[k] - on_plan[k]) > DRIFT_SOC
+    late = on_plan - 0.05 * (x > 76e3)
+    assert drift_row(leg(late), plan, 0.0, 80e3) is None
+
+
+@pytest.mark.slow
+def test_a_climb_the_planner_did_not_foresee_is_planned_again_on_the_way(realistic):
+    """The planner reads the consumption met so far (flat here) and a 3 % climb over km 50-75 takes about 0.05 SoC
+    more: planner + nav-preheat plans again on the way, once the SoC strays below the plan's on the climb (and again
+    wherever it strays, the climb in its consumption since), and stops at the next charger, arriving everywhere above
+    its reserve; its books still add up."""
+    route = flat_route()
+    route["grade"] = np.where((route.distance_m > 50e3) & (route.distance_m < 75e3), 0.03, 0.0)
+    r = drive_trip(realistic, route, STATIONS, "nav-preheat", AMBIENT_K, 0.3)
+    again = [leg for leg in r.legs if leg.replanned]
+    assert any(50e3 < leg.end_m < 75e3 and leg.arrival_soc < leg.planned_soc - DRIFT_SOC + 1e-3 for leg in again)
+    assert all(leg.stop is None and leg.charge_s == 0.0 and abs(leg.arrival_soc - leg.planned_soc) > DRIFT_SOC
+               for leg in again)
+    assert [leg.stop.name for leg in r.legs if leg.stop] == ["A", "B"]
+    t = r.totals
+    assert t["lowest_arrival_soc"] >= 0.10 and not r.notes
+    assert t["door_to_door_s"] == pytest.approx(t["driving_s"] + t["charging_s"] + t["detour_s"])
+    assert r.legs[-1].end_m == pytest.approx(120e3) and r.timeseries["position_m"].is_monotonic_increasing
 
 
 def test_the_command_lines_defaults_are_the_apis():
@@ -104,7 +159,7 @@ def test_trip_writes_its_outputs_on_a_route_of_ones_own(tmp_path, capsys):
     assert set(legs.strategy) == {"nav-preheat", "charger-heat"} and (legs.groupby("strategy").end_km.max() > 59).all()
     from test_output import _documented_keys   # the keys docs/output-contract.md lists
 
-    from aevtool.studies.trip import LEG_COLUMNS
+    from aevtool.studies.trip_report import LEG_COLUMNS
 
     assert set(s) | set(s["strategies"]["nav-preheat"]) == set(_documented_keys("trip:"))
     assert list(legs.columns) == LEG_COLUMNS

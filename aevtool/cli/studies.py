@@ -336,8 +336,9 @@ def register(sub, quiet) -> None:
     tr.add_argument("--ambient", type=temperature(*AMBIENT_RANGE_K), default=262.55,
                     help="ambient temperature: K or C (default 262.55 K = -10.6 C, Springfield VT's normal low on 5 January)")
     tr.add_argument("--reserve", type=number(0, 0.5), default=0.1, help="least SoC on arrival anywhere (default 0.1)")
-    tr.add_argument("--time-value", dest="trip_time_value", metavar="KWH_PER_H", type=number(0, 1e5, lo_open=True), default=55.0,
-                    help="the MPC's value of time at a charger, kWh per hour (default 55)")
+    tr.add_argument("--time-value", dest="trip_time_value", metavar="KWH_PER_H", type=number(0, 1e4, lo_open=True),
+                    default=1000.0, help="the MPC's value of time at a charger, kWh per hour (default 1000: door to door, "
+                    "energy only where it buys time)")
     tr.add_argument("--strategies", default="mpc,nav-preheat,charger-heat,fewest-stops",
                     help="comma-separated, of mpc, nav-preheat, charger-heat, fewest-stops (default: all four)")
     tr.add_argument("--out", help="output folder (default: out/trip-ROUTE[-PRESET])")

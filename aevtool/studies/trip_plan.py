@@ -8,11 +8,12 @@ charger's power with the coldest cell at its arrival temperature: tabulated once
 grids of arrival SoC and temperature, and read linearly between them.
 
 The departure SoCs lie on a grid (``departure_socs``), so a plan is a sequence of (charger, departure SoC on the
-grid). Dynamic programming finds the fastest over every such sequence: the state is the charger last stopped at
-and the SoC it was left with; every later charger, and the destination, can follow, so long as the SoC on arrival
-stays at or above the reserve. (A MILP would be the tool for a trip whose charge time were a convex function of
-the SoCs; here the time comes from the charging model's table, which DP takes as it is.) :func:`brute_force_stops`
-tries every subset of the chargers with every grid SoC at each, for tests.
+grid), except that the last stop may also charge just to what the rest of the trip needs plus the reserve
+(:func:`final_soc`, as route planners do). Dynamic programming finds the fastest over every such sequence: the state
+is the charger last stopped at and the SoC it was left with; every later charger, and the destination, can follow,
+so long as the SoC on arrival stays at or above the reserve. (A MILP would be the tool for a trip whose charge time
+were a convex function of the SoCs; here the time comes from the charging model's table, which DP takes as it is.)
+:func:`brute_force_stops` tries every subset of the chargers with every such SoC at each, for tests.
 """
 from __future__ import annotations
 
@@ -64,15 +65,37 @@ class ChargeTable:
     time_s: np.ndarray
 
     def charge_s(self, power_kW: float, coldest_K: float, arrival_soc: float, departure_soc: float) -> float:
-        """The time to charge from `arrival_soc` to `departure_soc` (one of the table's) at a tabulated power with the
-        coldest cell at `coldest_K` (K), s: linear in temperature and arrival SoC between the table's nodes, held at
-        its edges; inf where the table has no charge to that SoC."""
-        if power_kW not in self.powers_kW or departure_soc not in self.departure_socs:
-            raise ValueError(f"the charge table holds the powers {self.powers_kW} kW and the departure SoCs "
-                             f"{self.departure_socs}, not {power_kW:g} kW to {departure_soc:g}")
-        p, d = self.powers_kW.index(power_kW), self.departure_socs.index(departure_soc)
+        """The time to charge from `arrival_soc` to `departure_soc` at a tabulated power with the coldest cell at
+        `coldest_K` (K), s: linear in temperature and arrival SoC between the table's nodes, held at its edges; a
+        departure SoC between the table's is read linearly between its neighbours (below the lowest one above the
+        arrival, between the arrival's zero and that one); inf where the table has no charge to that SoC."""
+        dep = self.departure_socs
+        if power_kW not in self.powers_kW or not departure_soc <= dep[-1] + 1e-12:
+            raise ValueError(f"the charge table holds the powers {self.powers_kW} kW and departure SoCs up to "
+                             f"{dep[-1]:g}, not {power_kW:g} kW to {departure_soc:g}")
         if departure_soc <= arrival_soc:
             return 0.0 if math.isclose(departure_soc, arrival_soc) else math.inf
+        p = self.powers_kW.index(power_kW)
+        hi = next(d for d, x in enumerate(dep) if x >= departure_soc - 1e-12)
+        t_hi = self._node_s(p, hi, coldest_K, arrival_soc)
+        if math.isclose(dep[hi], departure_soc, abs_tol=1e-12):
+            return t_hi
+        x_lo, t_lo = arrival_soc, 0.0
+        if hi > 0 and dep[hi - 1] > arrival_soc:
+            x_lo, t_lo = dep[hi - 1], self._node_s(p, hi - 1, coldest_K, arrival_soc)
+        return float(np.interp(departure_soc, (x_lo, dep[hi]), (t_lo, t_hi)))
+
+    def fastest_s_per_soc(self) -> float:
+        """The least time the table takes per unit of SoC, s: no charge of it is faster (a bound for searches)."""
+        a = np.asarray(self.arrival_socs)[:, None]
+        d = np.asarray(self.departure_socs)[None, :]
+        span = np.where(d > a, d - a, np.nan)
+        with np.errstate(invalid="ignore"):
+            rate = self.time_s / span
+        return float(np.nanmin(rate))
+
+    def _node_s(self, p: int, d: int, coldest_K: float, arrival_soc: float) -> float:
+        """The time to the table's departure SoC `d` at power `p`, s (inf where it has none)."""
         socs, rows = self._below(p, d)
         by_temp = [np.interp(arrival_soc, socs, r) for r in rows] if len(socs) else [math.nan] * len(self.temps_K)
         t = float(np.interp(coldest_K, self.temps_K, by_temp))
@@ -166,20 +189,72 @@ class StopPlan:
         return self.charge_s + self.detour_s
 
 
-def _leg(energy_J_at: Callable[[float], float], pack_J: float, a: float, b: float) -> float:
-    """The SoC the route from `a` to `b` (m) takes."""
-    return (energy_J_at(b) - energy_J_at(a)) / pack_J
+@dataclass(frozen=True)
+class PackEnergy:
+    """The SoC the cells' energy takes: their chemical energy from empty, ``energy_J[i]`` at ``socs[i]`` (J,
+    increasing). At a low SoC a joule takes more SoC than at a high one (the OCV is lower there), which a
+    constant energy per unit SoC would miss by about 0.005 SoC on a leg of a winter trip.
+
+    Attributes
+    ----------
+    socs : tuple of float
+        SoCs from 0 to 1.
+    energy_J : tuple of float
+        The cells' chemical energy from SoC 0 to each, J.
+    """
+
+    socs: tuple[float, ...]
+    energy_J: tuple[float, ...]
+
+    @classmethod
+    def of_battery(cls, battery, step: float = 0.01) -> "PackEnergy":
+        """The pack's own (:func:`aevtool.models.battery.chemical_energy_J`: capacity times OCV over SoC)."""
+        from ..models.battery import chemical_energy_J
+
+        socs = np.linspace(0.0, 1.0, int(round(1.0 / step)) + 1)
+        return cls(tuple(socs), tuple(float(chemical_energy_J(battery, 0.0, x)) for x in socs))
+
+    @classmethod
+    def linear(cls, J_per_soc: float) -> "PackEnergy":
+        """A pack whose every unit of SoC holds `J_per_soc` J."""
+        return cls((0.0, 1.0), (0.0, float(J_per_soc)))
+
+    def after(self, soc, used_J):
+        """The SoC left after the cells give `used_J` (J) from `soc` (either may be an array); below empty, at the
+        energy per SoC of the curve's first step."""
+        e = np.interp(soc, self.socs, self.energy_J) - np.asarray(used_J, float)
+        slope = self.energy_J[1] / self.socs[1]
+        out = np.where(e >= 0.0, np.interp(e, self.energy_J, self.socs), e / slope)
+        return float(out) if np.ndim(out) == 0 else out
+
+    def least_soc(self, hi: float, lo: float) -> float:
+        """The least SoC any charge could add to hold the energy between SoC `lo` and `hi`: that energy at the curve's
+        steepest (J per unit SoC at the highest OCV)."""
+        e, x = np.asarray(self.energy_J), np.asarray(self.socs)
+        steepest = float(np.max(np.diff(e) / np.diff(x)))
+        return float(np.interp(hi, x, e) - np.interp(lo, x, e)) / steepest
+
+    def before(self, soc: float, used_J: float) -> float:
+        """The SoC to start from to have `soc` left after the cells give `used_J` (J)."""
+        return float(np.interp(np.interp(soc, self.socs, self.energy_J) + used_J, self.energy_J, self.socs,
+                               right=math.inf))
 
 
-def half_detour_soc(station: Station, per_m: float, pack_J: float) -> float:
-    """The SoC one way of a station's detour takes (off the road, or back onto it) at `per_m` J/m."""
-    return 0.5 * station.detour_m * per_m / pack_J
+def as_pack(pack) -> PackEnergy:
+    """`pack` as a PackEnergy (a float is the J per unit SoC of a linear pack)."""
+    return pack if isinstance(pack, PackEnergy) else PackEnergy.linear(pack)
 
 
-def plan_stops(stations: list[Station], length_m: float, energy_J_at: Callable[[float], float], pack_J: float,
+def half_detour_J(station: Station, per_m: float) -> float:
+    """The energy one way of a station's detour takes (off the road, or back onto it) at `per_m` J/m."""
+    return 0.5 * station.detour_m * per_m
+
+
+def plan_stops(stations: list[Station], length_m: float, energy_J_at: Callable[[float], float], pack,
                start_soc: float, table: ChargeTable, arrival_temp_K: Callable[[Station], float],
                reserve: float = DEFAULT_RESERVE, departure_socs=None, detour_J_per_m: float | None = None,
-               stop_penalty_s: float = 0.0, heating_soc: Callable[[Station], float] | None = None) -> StopPlan:
+               stop_penalty_s: float = 0.0, heating_J: Callable[[Station], float] | None = None,
+               last_to_need: bool = True) -> StopPlan:
     """The fastest stops of a trip by dynamic programming (module docstring).
 
     Parameters
@@ -190,8 +265,8 @@ def plan_stops(stations: list[Station], length_m: float, energy_J_at: Callable[[
         The route's length, m.
     energy_J_at : callable
         The pack energy used from the start to a position (m), J (non-decreasing).
-    pack_J : float
-        The pack energy per unit of SoC, J.
+    pack : PackEnergy or float
+        The SoC the cells' energy takes (a float: J per unit of SoC throughout).
     start_soc : float
         SoC at the start.
     table : ChargeTable
@@ -206,9 +281,12 @@ def plan_stops(stations: list[Station], length_m: float, energy_J_at: Callable[[
         Energy per metre of detour, J/m (default the route's mean).
     stop_penalty_s : float
         A cost added per stop, s (not counted in the plan's times): large, it finds the fewest stops first.
-    heating_soc : callable, optional
-        The SoC that heating the pack for a station takes on the way there (a strategy that pre-heats), beyond
-        driving.
+    heating_J : callable, optional
+        The energy that heating the pack for a station takes on the way there (a strategy that pre-heats), beyond
+        driving, J.
+    last_to_need : bool
+        Whether the last stop may charge just to what the rest needs plus the reserve (:func:`final_soc`), not only
+        to a grid SoC.
 
     Returns
     -------
@@ -217,24 +295,28 @@ def plan_stops(stations: list[Station], length_m: float, energy_J_at: Callable[[
     st = sorted(stations, key=lambda s: s.position_m)
     grid = tuple(departure_socs) if departure_socs is not None else table.departure_socs
     per_m = energy_J_at(length_m) / length_m if detour_J_per_m is None else detour_J_per_m
+    pack = as_pack(pack)
     temps = [arrival_temp_K(s) for s in st]
-    heat = [heating_soc(s) if heating_soc else 0.0 for s in st]
+    heat = [heating_J(s) if heating_J else 0.0 for s in st]
     # best[(i, d)]: least cost to leave station i with SoC grid[d]; came[(i, d)]: the state before, the arrival SoC
     # and the charge's time. The start is the state (None, None), left with start_soc.
     best: dict = {}
     came: dict = {}
 
-    def arrive(soc: float, frm: float, j: int) -> float:
-        return soc - _leg(energy_J_at, pack_J, frm, st[j].position_m) - half_detour_soc(st[j], per_m, pack_J) - heat[j]
+    def arrive(soc: float, frm: float, back_J: float, j: int) -> float:
+        return pack.after(soc, back_J + energy_J_at(st[j].position_m) - energy_J_at(frm) + half_detour_J(st[j], per_m)
+                          + heat[j])
 
-    def leave_from(i: int | None) -> tuple[float, float]:   # position, and the SoC lost on the way back to the road
-        return (0.0, 0.0) if i is None else (st[i].position_m, half_detour_soc(st[i], per_m, pack_J))
+    def leave_from(i: int | None) -> tuple[float, float]:   # position, and the energy of the way back to the road
+        return (0.0, 0.0) if i is None else (st[i].position_m, half_detour_J(st[i], per_m))
 
     start = ((None, None), start_soc, 0.0)
+    last = (math.inf, None)   # the best plan whose last stop charges just enough: (cost, (key, stop))
     for j in range(len(st)):
+        need = final_soc(st[j], length_m, energy_J_at, pack, per_m, reserve)
         for key, soc, cost in [start] + [(k, grid[k[1]], c) for k, c in best.items() if k[0] < j]:
             frm, back = leave_from(key[0])
-            a = arrive(soc - back, frm, j)
+            a = arrive(soc, frm, back, j)
             if a < reserve - 1e-12:
                 continue
             for d, dep in enumerate(grid):
@@ -244,14 +326,31 @@ def plan_stops(stations: list[Station], length_m: float, energy_J_at: Callable[[
                 total = cost + t + st[j].detour_m / DETOUR_SPEED_MPS + stop_penalty_s
                 if total < best.get((j, d), math.inf):
                     best[(j, d)], came[(j, d)] = total, (key, a, t)
+            if last_to_need and a < need <= grid[-1]:
+                t = table.charge_s(st[j].power_kW, temps[j], a, need)
+                total = cost + t + st[j].detour_m / DETOUR_SPEED_MPS + stop_penalty_s
+                if total < last[0]:
+                    last = (total, (key, Stop(st[j], a, need, t)))
     plan, least = StopPlan(), math.inf
     finals = [start] + [(k, grid[k[1]], c) for k, c in best.items()]
     for key, soc, cost in finals:
         frm, back = leave_from(key[0])
-        a = soc - back - _leg(energy_J_at, pack_J, frm, length_m)
+        a = pack.after(soc, back + energy_J_at(length_m) - energy_J_at(frm))
         if a >= reserve - 1e-12 and cost < least:
             least, plan = cost, _unwind(st, grid, came, key, a)
+    if last[0] < least:
+        key, stop = last[1]
+        before = _unwind(st, grid, came, key, math.nan)
+        plan = _plan_of(before.stops + [stop], reserve)
     return plan
+
+
+def final_soc(station: Station, length_m: float, energy_J_at: Callable[[float], float], pack, per_m: float,
+              reserve: float) -> float:
+    """The SoC to leave `station` with to reach the destination at `reserve`: what the next leg needs (and the way
+    back to the road) on top of the reserve."""
+    used = half_detour_J(station, per_m) + energy_J_at(length_m) - energy_J_at(station.position_m)
+    return as_pack(pack).before(reserve, used)
 
 
 def _unwind(st, grid, came, key, arrival_soc) -> StopPlan:
@@ -261,35 +360,70 @@ def _unwind(st, grid, came, key, arrival_soc) -> StopPlan:
         stops.append(Stop(st[key[0]], a, grid[key[1]], t))
         key = prev
     stops.reverse()
+    return _plan_of(stops, arrival_soc)
+
+
+def _plan_of(stops: list[Stop], arrival_soc: float) -> StopPlan:
     return StopPlan(stops, sum(s.charge_s for s in stops), sum(s.station.detour_m for s in stops) / DETOUR_SPEED_MPS,
                     arrival_soc, True)
 
 
-def brute_force_stops(stations: list[Station], length_m: float, energy_J_at, pack_J: float, start_soc: float,
+def brute_force_stops(stations: list[Station], length_m: float, energy_J_at, pack, start_soc: float,
                       table: ChargeTable, arrival_temp_K, reserve: float = DEFAULT_RESERVE, departure_socs=None,
-                      detour_J_per_m: float | None = None, heating_soc=None) -> StopPlan:
-    """:func:`plan_stops` by trying every subset of the stations with every departure SoC at each (for tests)."""
+                      detour_J_per_m: float | None = None, heating_J=None) -> StopPlan:
+    """:func:`plan_stops` by trying every subset of the stations, in order, with every departure SoC of the grid at
+    each, and at the last one also the SoC the rest needs (:func:`final_soc`), for tests: a depth-first search that
+    merges no states (where the DP keeps one per station and SoC). It sets a subset aside only where no completion
+    can be faster than the best plan found so far: a prefix already below the reserve (and every subset that goes on
+    from it), one whose stop time plus the least time to charge the energy the rest still needs (at the table's
+    fastest rate per unit of SoC, that energy at the SoC that holds most per unit) is no faster, and stops added
+    after the destination is in reach (they cost time).
+    """
     st = sorted(stations, key=lambda s: s.position_m)
     grid = tuple(departure_socs) if departure_socs is not None else table.departure_socs
     per_m = energy_J_at(length_m) / length_m if detour_J_per_m is None else detour_J_per_m
-    best = StopPlan()
-    for k in range(len(st) + 1):
-        for subset in itertools.combinations(st, k):
-            for deps in itertools.product(grid, repeat=k):
-                soc, pos, charge_s, detour_s, stops, ok = start_soc, 0.0, 0.0, 0.0, [], True
-                for s, dep in zip(subset, deps):
-                    a = (soc - _leg(energy_J_at, pack_J, pos, s.position_m) - half_detour_soc(s, per_m, pack_J)
-                         - (heating_soc(s) if heating_soc else 0.0))
-                    if a < reserve - 1e-12 or dep <= a:
-                        ok = False
-                        break
-                    t = table.charge_s(s.power_kW, arrival_temp_K(s), a, dep)
-                    stops.append(Stop(s, a, dep, t))
-                    charge_s, detour_s = charge_s + t, detour_s + s.detour_m / DETOUR_SPEED_MPS
-                    soc, pos = dep - half_detour_soc(s, per_m, pack_J), s.position_m
-                if not ok:
+    # (the table holds its lowest arrival SoC below it: a bound only where arrivals keep above that node)
+    fastest = table.fastest_s_per_soc() if reserve >= table.arrival_socs[0] else 0.0
+    heat = [heating_J(s) if heating_J else 0.0 for s in st]
+    pack = as_pack(pack)
+    best = [math.inf, []]
+
+    def search(i: int, soc: float, pos: float, cost: float, stops: list) -> None:
+        # soc: as left at pos, before the way back to the road from a station (`back`)
+        back = half_detour_J(st[i], per_m) if i >= 0 else 0.0
+        if pack.after(soc, back + energy_J_at(length_m) - energy_J_at(pos)) >= reserve - 1e-12:   # in reach
+            if cost < best[0]:
+                best[:] = [cost, stops]
+            return
+        for j in range(i + 1, len(st)):
+            s = st[j]
+            road_J = back + energy_J_at(s.position_m) - energy_J_at(pos)
+            if pack.after(soc, road_J) < reserve - 1e-12:
+                break   # this and every later station beyond reach
+            a = pack.after(soc, road_J + half_detour_J(s, per_m) + heat[j])
+            if a < reserve - 1e-12:
+                continue
+            need = final_soc(s, length_m, energy_J_at, pack, per_m, reserve)
+            for dep in grid + ((need,) if need <= grid[-1] and need not in grid else ()):
+                if dep <= a:
                     continue
-                a = soc - _leg(energy_J_at, pack_J, pos, length_m)
-                if a >= reserve - 1e-12 and charge_s + detour_s < best.stop_time_s:
-                    best = StopPlan(stops, charge_s, detour_s, a, True)
-    return best
+                t = table.charge_s(s.power_kW, arrival_temp_K(s), a, dep)
+                c = cost + t + s.detour_m / DETOUR_SPEED_MPS
+                if c + max(0.0, pack.least_soc(need, dep)) * fastest >= best[0]:
+                    continue
+                stop = Stop(s, a, dep, t)
+                if dep == need and dep not in grid:   # the rest's need: the last stop
+                    if c < best[0]:
+                        best[:] = [c, stops + [stop]]
+                    continue
+                search(j, dep, s.position_m, c, stops + [stop])
+
+    search(-1, start_soc, 0.0, 0.0, [])
+    if not math.isfinite(best[0]):
+        return StopPlan()
+    stops = best[1]
+    if not stops:
+        return _plan_of(stops, pack.after(start_soc, energy_J_at(length_m)))
+    last = stops[-1].station
+    return _plan_of(stops, pack.after(stops[-1].departure_soc, half_detour_J(last, per_m) + energy_J_at(length_m)
+                                      - energy_J_at(last.position_m)))
