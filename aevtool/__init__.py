@@ -44,7 +44,7 @@ _API = {
     "charge": "aevtool.studies.charging:parked_charge", "ChargeResult": "aevtool.sim.charge",
     "pareto": "aevtool.studies.pareto", "ParetoResult": "aevtool.studies.pareto",
     "validate": "aevtool.studies.validate", "ValidationResult": "aevtool.studies.validate",
-    "trip": "aevtool.studies.trip", "TripStudy": "aevtool.studies.trip_report",
+    "trip": "aevtool.studies.trip_study", "TripStudy": "aevtool.studies.trip_study",
 }
 
 __all__ = sorted(_API)

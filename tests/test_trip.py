@@ -159,7 +159,7 @@ def test_trip_writes_its_outputs_on_a_route_of_ones_own(tmp_path, capsys):
     assert set(legs.strategy) == {"nav-preheat", "charger-heat"} and (legs.groupby("strategy").end_km.max() > 59).all()
     from test_output import _documented_keys   # the keys docs/output-contract.md lists
 
-    from aevtool.studies.trip_report import LEG_COLUMNS
+    from aevtool.studies.trip_study import LEG_COLUMNS
 
     assert set(s) | set(s["strategies"]["nav-preheat"]) == set(_documented_keys("trip:"))
     assert list(legs.columns) == LEG_COLUMNS

@@ -183,7 +183,7 @@ def charge(args) -> int:
 def trip(args) -> int:
     from aevtool.params import load_preset
     from aevtool.progress import say
-    from aevtool.studies.trip import trip as run_trip
+    from aevtool.studies.trip_study import trip as run_trip
 
     params = command_line_params(load_preset(args.preset), args)
     strategies = [s.strip() for s in args.strategies.split(",") if s.strip()]

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
-from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
@@ -32,9 +31,6 @@ from .trip_plan import (
     half_detour_J,
     plan_stops,
 )
-
-if TYPE_CHECKING:
-    from .trip_report import TripStudy
 
 TRIP_STRATEGIES = ("mpc", "nav-preheat", "charger-heat", "fewest-stops")
 PREHEATING = ("mpc", "nav-preheat")          # strategies whose planner assumes a pack heated for the charger
@@ -389,63 +385,3 @@ def route_stations(meta: dict) -> list[Station]:
     found = (meta.get("chargers") or {}).get("stations") or []
     return [Station(c["name"] or c["id"], float(c["distance_along_m"]), float(c["power_kW"]), float(c["detour_m"]))
             for c in found if c.get("power_kW") is not None]
-
-
-def trip(params: Params, route: str = DEFAULT_ROUTE, strategies=TRIP_STRATEGIES, ambient_K: float = DEFAULT_AMBIENT_K,
-         start_soc: float = DEFAULT_START_SOC, reserve: float = DEFAULT_RESERVE, time_value_kW: float = DEFAULT_TIME_VALUE_KW,
-         routes_dir=None, progress=None) -> "TripStudy":
-    """``aev.trip``: each strategy's trip along a cached route with its chargers (``aevtool route chargers``).
-
-    Parameters
-    ----------
-    params : Params
-        Parameter set.
-    route : str
-        A route in the cache with chargers recorded (default the shipped ``i91-winter``).
-    strategies : sequence of str
-        Of ``TRIP_STRATEGIES``.
-    ambient_K : float
-        Ambient throughout, K (default Springfield, VT's normal low for early January).
-    start_soc : float
-        SoC at the start, in (reserve, battery.soc_max].
-    reserve : float
-        The least SoC on arrival at a charger and at the destination, in [0, 0.5].
-    time_value_kW : float
-        The MPC's value of time at a charger, kWh per hour, > 0.
-    routes_dir : path, optional
-        The route cache (default ./routes, else the repository's).
-    progress : callable, optional
-        ``progress(text)`` as each strategy starts.
-    """
-    from ..route.store import default_routes_dir, read_route
-    from ..sim.scenario import AMBIENT_RANGE_K
-    from .trip_report import TripStudy
-
-    for name in strategies:
-        if name not in TRIP_STRATEGIES:
-            raise ValueError(f"--strategies: {name!r} is not one of {', '.join(TRIP_STRATEGIES)}")
-    if not 0.0 <= reserve <= 0.5:
-        raise ValueError(f"--reserve {reserve:g}: give 0 to 0.5")
-    if not reserve < start_soc <= params.battery.soc_max:
-        raise ValueError(f"--soc {start_soc:g}: give a SoC above the reserve {reserve:g} and at most "
-                         f"{params.battery.soc_max:g} (battery.soc_max)")
-    lo, hi = AMBIENT_RANGE_K
-    if not lo <= ambient_K <= hi:
-        raise ValueError(f"--ambient {ambient_K:g} K is outside [{lo:g}, {hi:g}] K")
-    if not time_value_kW > 0:
-        raise ValueError(f"--time-value {time_value_kW:g}: give a value of time > 0 (kWh per hour)")
-    df, meta = read_route(default_routes_dir(routes_dir, route), route)
-    stations = route_stations(meta)
-    if not stations:
-        raise ValueError(f"route {route!r} has no chargers of known power recorded: run `aevtool route chargers {route}`")
-    table = trip_charge_table(params, stations, ambient_K)
-    trips = {}
-    for name in strategies:
-        if progress:
-            progress(name)
-        trips[name] = drive_trip(params, df, stations, name, ambient_K, start_soc, reserve, time_value_kW, table)
-    info = {"route": route, "preset": params.preset, "length_km": float(df["distance_m"].iloc[-1]) / 1e3,
-            "ambient_K": ambient_K, "start_soc": start_soc, "reserve": reserve, "time_value_kW": time_value_kW,
-            "route_note": meta.get("note", "") if meta.get("approximation") else "",
-            "chargers": [s.position_m for s in stations]}
-    return TripStudy(trips, info)
