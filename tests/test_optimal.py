@@ -226,6 +226,7 @@ def test_a_comparison_whose_optimum_cannot_be_computed_says_so_and_goes_on(param
         run_strategies(params, sc, ["optimal"])
 
 
+@pytest.mark.slow
 def test_an_optimum_that_fails_from_the_mpcs_run_starts_again_from_distance_preheats(params, tmp_path, monkeypatch,
                                                                                       capsys):
     """IPOPT starts from the MPC's run; where it does not converge from there it starts again from distance-preheat's,

@@ -257,6 +257,7 @@ def test_the_charge_command_writes_its_documented_contract(tmp_path):
     assert sum(s["time_by_limit_s"].values()) == pytest.approx(s["duration_s"])
 
 
+@pytest.mark.slow
 def test_the_pareto_study_writes_its_documented_contract_and_reads_back(params, tmp_path):
     """``aev.pareto`` writes what ``aevtool pareto`` writes (the documented keys and columns), and
     ``aev.ParetoResult.read`` loads it back."""
