@@ -847,7 +847,8 @@ def _in_osqp_for(seconds: float):
     return ready
 
 
-@pytest.mark.parametrize("when", ["mpc here", "mpc beside", pytest.param("figure", marks=pytest.mark.slow)])
+@pytest.mark.parametrize("when", ["mpc here", pytest.param("mpc beside", marks=pytest.mark.slow),
+                                  pytest.param("figure", marks=pytest.mark.slow)])
 def test_ctrl_c_stops_a_case_study_at_once_with_130(tmp_path, monkeypatch, when):
     """SIGINT during the MPC's run in the command itself (`--strategy mpc`: OSQP catches it in its iterations),
     while a comparison's MPC runs in a forked process, or while a run's figure is drawn in one (a forked process

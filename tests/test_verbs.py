@@ -31,6 +31,7 @@ def test_a_charge_from_the_api_is_the_commands_and_reads_back(realistic, tmp_pat
         aev.ChargeResult.read(tmp_path / "x")
 
 
+@pytest.mark.slow
 def test_the_mpc_records_what_it_expected_and_the_run_keeps_it(params, tmp_path):
     """One row per step and node; the first node of each step's plan is the state it started from, and the last
     step's predicted arrival is within a tenth of a kelvin and 0.001 SoC of the arrival itself."""
