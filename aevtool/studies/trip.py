@@ -3,13 +3,14 @@ strategy with the next planned charger as its destination, the charge there simu
 the stops planned again from every charger with the SoC and the consumption actually met.
 
 The planner's consumption is the cells' energy per metre of the legs driven so far without the pack heater's share
-(before the first leg, of a short run of charger-heat from the start): the heat a strategy spends for a charger on
+(before the first leg, of a 40 km run of charger-heat from the start): the heat a strategy spends for a charger on
 the way is counted by the planner itself (the heater's full power over the rule's lead time). The SoC a joule takes
-is the cells' own (:class:`.trip_plan.PackEnergy`: more at a low SoC, whose OCV is lower). Its charge times are the charging model's, tabulated once per trip
-(:func:`.trip_plan.charge_table`) at the coldest-cell temperature the strategy arrives with: what the heater can reach
-on the way for a strategy that heats the pack for the charger, the pack's temperature as it is for one that does not.
-A leg's deadline is its time at the speed limits times the case studies' slack; each leg after a stop starts at the
-speed limit (the on-ramp is in the detour's time).
+is the cells' own (:class:`.trip_plan.PackEnergy`: more at a low SoC, whose OCV is lower). Its charge times are the
+charging model's, tabulated once per trip (:func:`.trip_plan.charge_table`) at the coldest-cell temperature the
+strategy arrives with: what the heater can reach on the way for a strategy that heats the pack for the charger, the
+pack's temperature as it is for one that does not. A leg is planned again on the way where the SoC met strays from
+the plan's (:func:`drift_row`). A leg's deadline is its time at the speed limits times the case studies' slack; each
+leg after a stop starts at the speed limit (the on-ramp is in the detour's time).
 """
 from __future__ import annotations
 
