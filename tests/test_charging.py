@@ -142,6 +142,17 @@ def test_every_case_study_summary_carries_the_charge(params, tmp_path):
     assert json.loads((tmp_path / "summary.json").read_text())["charge"]["target_soc"] == 0.8
 
 
+def test_the_cabin_is_not_heated_while_the_car_charges(realistic):
+    """A warm cabin parked at -8 C cools towards the ambient while the car charges, never below it."""
+    from aevtool.sim.charge import charge
+    from aevtool.sim.plant import initial_state
+
+    run = charge(realistic, initial_state(0.0, 0.2, 290.0, 295.0), 265.0, target_soc=0.5, charger_W=150e3, dt=2.0)
+    cabin = run.timeseries["cabin_temp_K"].to_numpy()
+    assert cabin[0] == pytest.approx(295.0)
+    assert (np.diff(cabin) <= 1e-9).all() and cabin[-1] < 294.0 and cabin.min() > 265.0
+
+
 def test_the_charge_command_and_its_bad_requests(tmp_path, capsys):
     assert cli.main(["charge", "--soc", "0.2", "--battery-temp", "270", "--ambient", "265", "--out", str(tmp_path)]) == 0
     s = json.loads((tmp_path / "summary.json").read_text())
@@ -151,7 +162,7 @@ def test_the_charge_command_and_its_bad_requests(tmp_path, capsys):
     df = pd.read_csv(tmp_path / "timeseries.csv")
     assert list(df.columns) == ["time_s", "soc", "current_A", "voltage_V", "charger_power_W", "grid_power_W",
                                 "heater_power_W", "cooler_power_W", "battery_temp_K", "battery_coldest_temp_K",
-                                "housing_temp_K", "limit"]
+                                "housing_temp_K", "cabin_temp_K", "limit"]
     assert (tmp_path / "figures" / "charge.png").is_file()
     capsys.readouterr()
     for args, msg in ((["--soc", "0.9", "--battery-temp", "290", "--target-soc", "0.5"], "not above the start SoC"),

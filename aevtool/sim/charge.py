@@ -18,7 +18,7 @@ from .plant import Command, Plant, PlantState
 MAX_CHARGE_S = 6 * 3600.0
 COOLING_BAND_K = 2.0  # the chiller runs from nothing at cool_above_K - 2 K to full power at cool_above_K
 CHARGE_COLUMNS = ["time_s", "soc", "current_A", "voltage_V", "charger_power_W", "grid_power_W", "heater_power_W",
-                  "cooler_power_W", "battery_temp_K", "battery_coldest_temp_K", "housing_temp_K", "limit"]
+                  "cooler_power_W", "battery_temp_K", "battery_coldest_temp_K", "housing_temp_K", "cabin_temp_K", "limit"]
 
 
 CHARGE_SCHEMA = 1   # summary.json of a charge (docs/output-contract.md)
@@ -161,7 +161,7 @@ def charge(params: Params, state: PlantState, ambient_K: float, target_soc: floa
                      "grid_power_W": dc_W / c.charger_efficiency, "heater_power_W": r["heater_power_W"],
                      "cooler_power_W": r["cooler_power_W"],
                      "battery_temp_K": s.battery_temp_K, "battery_coldest_temp_K": s.coldest_cell_temp_K,
-                     "housing_temp_K": s.housing_temp_K, "limit": limit,
+                     "housing_temp_K": s.housing_temp_K, "cabin_temp_K": s.cabin_temp_K, "limit": limit,
                      "chemical_power_W": -r["chemical_power_W"], "joule_heat_W": r["joule_heat_W"],
                      "auxiliary_power_W": r["auxiliary_power_W"], "rc_power_W": r["rc_power_W"]})
         s = new

@@ -222,7 +222,7 @@ def drive_trip(params: Params, route: pd.DataFrame, stations: list[Station], str
             elapsed += stop.station.detour_m / DETOUR_SPEED_MPS
             rows.append(pd.DataFrame({"trip_time_s": elapsed + cts["time_s"], "position_m": at, "soc": cts["soc"],
                                       "battery_coldest_temp_K": cts["battery_coldest_temp_K"],
-                                      "cabin_temp_K": arrived.cabin_temp_K, "charging": True}))
+                                      "cabin_temp_K": cts["cabin_temp_K"], "charging": True}))
             elapsed += leg.charge_s
             state = replace(ch.final_state, speed_mps=float(np.interp(at, route["distance_m"], route["speed_limit_mps"])),
                             position_m=at)
