@@ -13,7 +13,7 @@ from aevtool.control.baselines import NAV_PREHEAT_LEAD_S
 from aevtool.studies.trip import (
     DRIFT_SOC,
     FEWEST_STOPS_SOC,
-    drift_row,
+    strays,
     drive_trip,
     planned_socs,
     power_class_kW,
@@ -73,7 +73,7 @@ def test_every_strategy_reaches_the_destination_above_its_reserve_and_its_books_
 def test_a_leg_strays_from_its_plan_where_its_soc_leaves_the_plans_by_more_than_the_bound():
     """The plan's SoC falls at the planner's consumption, and by the heat and detour it foresaw over the lead time
     before the charger: a leg on it keeps to it; one that loses 0.03 more SoC from km 30 strays there; one that
-    strays only in the last 5 km keeps to it."""
+    strays only in its first or last 5 km keeps to it."""
     pack_J, per_m = 75e3 * 3600.0, 200.0 * 3.6
     x = np.arange(0.0, 80e3 + 1.0, 100.0)
     lead_m = NAV_PREHEAT_LEAD_S * 25.0
@@ -81,13 +81,18 @@ def test_a_leg_strays_from_its_plan_where_its_soc_leaves_the_plans_by_more_than_
     on_plan = 0.6 - per_m * x / pack_J - extra * np.clip((x - (80e3 - lead_m)) / lead_m, 0.0, 1.0)
     plan = planned_socs(x, 0.0, 80e3, 0.6, on_plan[-1], per_m, PackEnergy.linear(pack_J), 25.0)
     assert plan == pytest.approx(on_plan)
-    leg = lambda soc: pd.DataFrame({"position_m": x, "soc": soc})   # noqa: E731
-    assert drift_row(leg(on_plan), plan, 0.0, 80e3) is None
+
+    def first(soc):   # where a leg with this SoC strays first, or None
+        off = strays(x, soc, plan, 0.0, 80e3)
+        return int(np.argmax(off)) if off.any() else None
+
+    assert first(on_plan) is None
     climb = on_plan - 0.03 * np.clip((x - 30e3) / 5e3, 0.0, 1.0)    # 0.03 more over km 30-35
-    k = drift_row(leg(climb), plan, 0.0, 80e3)
+    k = first(climb)
     assert k is not None and 30e3 < x[k] < 35e3 and abs(climb[k] - on_plan[k]) > DRIFT_SOC
-    late = on_plan - 0.05 * (x > 76e3)
-    assert drift_row(leg(late), plan, 0.0, 80e3) is None
+    assert first(on_plan - 0.05 * (x > 76e3)) is None and first(on_plan - 0.05 * (x < 4e3)) is None
+    assert strays(32e3, on_plan[320] - 0.021, on_plan[320], 0.0, 80e3) and not strays(32e3, on_plan[320] - 0.019,
+                                                                                      on_plan[320], 0.0, 80e3)
 
 
 @pytest.mark.slow

@@ -219,7 +219,7 @@ def cruise_force_N(params: Params, scenario: Scenario) -> float:
 
 
 def _step_all(plant: Plant, scenario: Scenario, strategy: Strategy, dt: float,
-              progress: Callable[[float], None] | None):
+              progress: Callable[[float], None] | None, stop_when: Callable[[PlantState], str | None] | None = None):
     state = scenario.initial
     rows, events, notes = [], Counter(), []
     reason = "time limit"
@@ -250,6 +250,10 @@ def _step_all(plant: Plant, scenario: Scenario, strategy: Strategy, dt: float,
         state = new
         if progress is not None:
             progress(state.time_s)
+        why = stop_when(state) if stop_when is not None else None
+        if why:
+            reason = why
+            break
         if "soc_below_min" in rec.events:
             reason = "battery empty"
             notes.append(f"SoC fell below soc_min = {plant.params.battery.soc_min} at t = {state.time_s:.0f} s; "
@@ -316,7 +320,8 @@ def charge_after_arrival(params: Params, state: PlantState, scenario: Scenario, 
 
 
 def simulate(params: Params, scenario: Scenario, strategy: Strategy, dt: float = 1.0,
-             progress: Callable[[float], None] | None = None, forecast: Scenario | None = None) -> SimResult:
+             progress: Callable[[float], None] | None = None, forecast: Scenario | None = None,
+             stop_when: Callable[[PlantState], str | None] | None = None) -> SimResult:
     """Run `strategy` on `scenario` in closed loop with the plant, one command every `dt` seconds.
 
     Parameters
@@ -334,6 +339,9 @@ def simulate(params: Params, scenario: Scenario, strategy: Strategy, dt: float =
     forecast : Scenario, optional
         What the strategy is told (e.g. the same trip with a biased ambient forecast); the plant
         always runs on `scenario`. Default: the strategy sees `scenario` itself.
+    stop_when : callable, optional
+        Called with the state after every step; a non-empty string it returns ends the run there, as the
+        summary's ``end_reason`` (e.g. a trip planned again on the way).
 
     Returns
     -------
@@ -350,7 +358,7 @@ def simulate(params: Params, scenario: Scenario, strategy: Strategy, dt: float =
     plant = Plant(params)
     wall0 = time.perf_counter()
     strategy.reset(params, forecast if forecast is not None else scenario, dt)
-    state, rows, events, notes, reached, reason = _step_all(plant, scenario, strategy, dt, progress)
+    state, rows, events, notes, reached, reason = _step_all(plant, scenario, strategy, dt, progress, stop_when)
     ch = charge_df = None
     if scenario.charge_on_arrival and reached and state.soc < params.charging.target_soc:
         ch, charge_df = charge_after_arrival(params, state, scenario, dt)

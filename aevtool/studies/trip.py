@@ -9,13 +9,14 @@ is the cells' own (:class:`.trip_plan.PackEnergy`: more at a low SoC, whose OCV 
 charging model's, tabulated once per trip (:func:`.trip_plan.charge_table`) at the coldest-cell temperature the
 strategy arrives with: what the heater can reach on the way for a strategy that heats the pack for the charger, the
 pack's temperature as it is for one that does not. A leg is planned again on the way where the SoC met strays from
-the plan's (:func:`drift_row`). A leg's deadline is its time at the speed limits times the case studies' slack; each
+the plan's (:func:`strays`). A leg's deadline is its time at the speed limits times the case studies' slack; each
 leg after a stop starts at the speed limit (the on-ramp is in the detour's time).
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
+from functools import partial
 
 import numpy as np
 import pandas as pd
@@ -42,6 +43,7 @@ FIRST_ESTIMATE_M = 40e3   # the consumption's first estimate: this much of the r
 FEWEST_STOPS_PENALTY_S = 1e7
 DRIFT_SOC = 0.02        # a leg is planned again on the way where the SoC met strays this far from the plan's
 DRIFT_END_M = 5e3       # ... more than 5 km from either end
+DRIFT_REASON = "the SoC strayed from the plan's: planned again"
 POWER_CLASSES_KW = (50.0, 100.0, 150.0, 250.0, 350.0)   # the planner reads a charger at the class below its power
 # the defaults of aev.trip (the command line's copies are held equal by tests/test_trip.py)
 DEFAULT_ROUTE = "i91-winter"
@@ -151,7 +153,7 @@ def drive_trip(params: Params, route: pd.DataFrame, stations: list[Station], str
     from ..control.registry import make_strategy
     from ..sim.charge import charge
     from ..sim.plant import initial_state
-    from ..sim.simulate import energies_J, final_state, simulate
+    from ..sim.simulate import final_state, simulate
 
     if strategy not in TRIP_STRATEGIES:
         raise ValueError(f"trip strategy {strategy!r}: choose one of {', '.join(TRIP_STRATEGIES)}")
@@ -190,25 +192,27 @@ def drive_trip(params: Params, route: pd.DataFrame, stations: list[Station], str
             leg_params = leg_params.replace(mpc={**floor, "time_value_kW": time_value_kW} if stop else floor)
         # the car's rule heats for a charger set as the navigation's destination: the trip's end is none
         name = drive_name if stop or strategy != "nav-preheat" else "charger-heat"
-        run = simulate(leg_params, _leg_scenario(route, replace(state, time_s=0.0), end, ambient_K, not legs, len(legs)),
-                       make_strategy(name))
-        ts, arrived, s = run.timeseries, final_state(run), run.summary
         planned = stop.arrival_soc if stop else plan.arrival_soc
-        plan_soc = planned_socs(ts["position_m"].to_numpy(float), here, end, state.soc, planned, per_m, pack,
-                                max(state.speed_mps, 1.0))
-        drift = drift_row(ts, plan_soc, here, end)
-        planned_at = planned if drift is None else float(plan_soc[drift])
-        if drift is not None:   # the SoC met strayed from the plan's on the way: planned again from there
-            ts, arrived = ts.iloc[:drift + 1], final_state(run, drift)
-            s = {"energy_J": energies_J(ts, float(run.summary["dt_s"])), "arrival_time_s": float(arrived.time_s)}
+        plan_at = partial(planned_socs, start_m=here, end_m=end, start_soc=state.soc, planned_soc=planned, per_m=per_m,
+                          pack=pack, speed_mps=max(state.speed_mps, 1.0))
+
+        def strayed(st, plan_at=plan_at, here=here, end=end) -> str | None:
+            return DRIFT_REASON if strays(st.position_m, st.soc, plan_at(st.position_m), here, end) else None
+
+        run = simulate(leg_params, _leg_scenario(route, replace(state, time_s=0.0), end, ambient_K, not legs, len(legs)),
+                       make_strategy(name), stop_when=strayed)
+        ts, arrived, s = run.timeseries, final_state(run), run.summary
+        drift = s["end_reason"] == DRIFT_REASON   # the SoC met strayed from the plan's on the way: planned again here
+        planned_at = float(plan_at(arrived.position_m)) if drift else planned
+        if drift:
             stop, end = None, arrived.position_m
         rows.append(pd.DataFrame({"trip_time_s": elapsed + ts["time_s"], "position_m": ts["position_m"],
                                   "soc": ts["soc"], "battery_coldest_temp_K": ts["battery_coldest_temp_K"],
                                   "cabin_temp_K": ts["cabin_temp_K"], "charging": False}))
         driven_J, driven_m = driven_J + consumption_J(s), driven_m + (end - state.position_m)
         per_m = driven_J / driven_m
-        leg = Leg(here, end, stop.station if stop else None, float(s["arrival_time_s"]), s["energy_J"]["total"],
-                  arrived.soc, arrived.coldest_cell_temp_K, replanned=drift is not None, planned_soc=planned_at)
+        leg = Leg(here, end, stop.station if stop else None, float(s["arrival_time_s"] if not drift else arrived.time_s),
+                  s["energy_J"]["total"], arrived.soc, arrived.coldest_cell_temp_K, replanned=drift, planned_soc=planned_at)
         elapsed += leg.drive_s
         state = arrived
         if stop:   # planned again on arrival: the SoC to leave with, from the SoC and temperature met here
@@ -259,13 +263,11 @@ def planned_socs(x_m: np.ndarray, start_m: float, end_m: float, start_soc: float
     return driving - extra * np.clip((x_m - (end_m - lead_m)) / lead_m, 0.0, 1.0)
 
 
-def drift_row(ts: pd.DataFrame, plan_soc: np.ndarray, start_m: float, end_m: float) -> int | None:
-    """The first row of a leg's time series (``position_m``, ``soc``) where the SoC met is more than DRIFT_SOC from
-    the plan's (`plan_soc`, :func:`planned_socs`), more than DRIFT_END_M from either end of the leg (`start_m`,
-    `end_m`, m); None if it keeps to the plan."""
-    x, soc = ts["position_m"].to_numpy(float), ts["soc"].to_numpy(float)
-    off = (np.abs(soc - plan_soc) > DRIFT_SOC) & (x > start_m + DRIFT_END_M) & (x < end_m - DRIFT_END_M)
-    return int(np.argmax(off)) if off.any() else None
+def strays(x_m, soc, plan_soc, start_m: float, end_m: float):
+    """Whether the SoC met (`soc` at `x_m`, m; scalars or arrays) is more than DRIFT_SOC from the plan's
+    (`plan_soc`, :func:`planned_socs`), more than DRIFT_END_M from either end of the leg (`start_m`, `end_m`, m)."""
+    x = np.asarray(x_m, float)
+    return (np.abs(np.asarray(soc, float) - plan_soc) > DRIFT_SOC) & (x > start_m + DRIFT_END_M) & (x < end_m - DRIFT_END_M)
 
 
 def consumption_J(summary: dict) -> float:
