@@ -126,3 +126,14 @@ def test_the_plants_scalar_path_gives_the_arrays_numbers(preset):
     volts = np.linspace(-10.0, 500.0, 52)
     for v, limit in zip(volts, bat.heater_current_limit_A(volts)):
         assert bat.heater_current_limit_A(float(v)) == limit
+
+
+def test_a_run_ends_where_its_stop_condition_says_and_gives_its_reason(params):
+    """simulate's stop_when: the run ends after the first step at which it answers, with its answer as the reason,
+    not reached; without it the same run goes on to its time limit."""
+    sc = hilly(270.0, 20.0, 0.6, 120.0)
+    run = simulate(params, sc, HeatFromStart(), stop_when=lambda s: "past 500 m" if s.position_m > 500.0 else None)
+    ts = run.timeseries
+    assert run.summary["end_reason"] == "past 500 m" and run.summary["reached"] is None
+    assert ts["position_m"].iloc[-1] > 500.0 and ts["position_m"].iloc[-2] <= 500.0
+    assert simulate(params, sc, HeatFromStart()).summary["duration_s"] == pytest.approx(120.0)
