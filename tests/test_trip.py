@@ -13,9 +13,8 @@ from aevtool.control.baselines import NAV_PREHEAT_LEAD_S
 from aevtool.studies.trip import (
     DRIFT_SOC,
     FEWEST_STOPS_SOC,
-    strays,
+    LegPlan,
     drive_trip,
-    planned_socs,
     power_class_kW,
     trip_charge_table,
 )
@@ -79,11 +78,11 @@ def test_a_leg_strays_from_its_plan_where_its_soc_leaves_the_plans_by_more_than_
     lead_m = NAV_PREHEAT_LEAD_S * 25.0
     extra = 0.02                                   # heat foreseen on the way, SoC
     on_plan = 0.6 - per_m * x / pack_J - extra * np.clip((x - (80e3 - lead_m)) / lead_m, 0.0, 1.0)
-    plan = planned_socs(x, 0.0, 80e3, 0.6, on_plan[-1], per_m, PackEnergy.linear(pack_J), 25.0)
-    assert plan == pytest.approx(on_plan)
+    leg = LegPlan(0.0, 80e3, 0.6, on_plan[-1], per_m, PackEnergy.linear(pack_J), 25.0)
+    assert leg.soc_at(x) == pytest.approx(on_plan)
 
     def first(soc):   # where a leg with this SoC strays first, or None
-        off = strays(x, soc, plan, 0.0, 80e3)
+        off = leg.strays(x, soc)
         return int(np.argmax(off)) if off.any() else None
 
     assert first(on_plan) is None
@@ -91,8 +90,8 @@ def test_a_leg_strays_from_its_plan_where_its_soc_leaves_the_plans_by_more_than_
     k = first(climb)
     assert k is not None and 30e3 < x[k] < 35e3 and abs(climb[k] - on_plan[k]) > DRIFT_SOC
     assert first(on_plan - 0.05 * (x > 76e3)) is None and first(on_plan - 0.05 * (x < 4e3)) is None
-    assert strays(32e3, on_plan[320] - 0.021, on_plan[320], 0.0, 80e3) and not strays(32e3, on_plan[320] - 0.019,
-                                                                                      on_plan[320], 0.0, 80e3)
+    assert leg.strays(32e3, on_plan[320] - 0.021) and not leg.strays(32e3, on_plan[320] - 0.019)
+    assert not leg.strays(3e3, on_plan[30] - 0.05)
 
 
 @pytest.mark.slow

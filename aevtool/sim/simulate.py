@@ -282,22 +282,19 @@ def final_row(plant: Plant, state: PlantState, scenario: Scenario, last: dict | 
     return row
 
 
-def final_state(result: SimResult, row: int = -1) -> PlantState:
-    """The plant's state at the end of a run, from its last row (position, speed, SoC, V_c, the pack's nodes, cabin),
-    or at another `row`.
+def final_state(result: SimResult) -> PlantState:
+    """The plant's state at the end of a run, from its last row (position, speed, SoC, V_c, the pack's nodes, cabin).
 
     Parameters
     ----------
     result : SimResult
         A run.
-    row : int
-        The time series' row (default the last).
 
     Returns
     -------
     PlantState
     """
-    r = result.timeseries.iloc[row]
+    r = result.timeseries.iloc[-1]
     return PlantState(float(r.time_s), float(r.position_m), float(r.speed_mps), float(r.soc), float(r.vc_V),
                       float(r.cell_near_temp_K), float(r.cabin_temp_K), float(r.interior_temp_K), float(r.cell_far_temp_K),
                       float(r.housing_temp_K))

@@ -9,14 +9,14 @@ is the cells' own (:class:`.trip_plan.PackEnergy`: more at a low SoC, whose OCV 
 charging model's, tabulated once per trip (:func:`.trip_plan.charge_table`) at the coldest-cell temperature the
 strategy arrives with: what the heater can reach on the way for a strategy that heats the pack for the charger, the
 pack's temperature as it is for one that does not. A leg is planned again on the way where the SoC met strays from
-the plan's (:func:`strays`). A leg's deadline is its time at the speed limits times the case studies' slack; each
+the plan's (:meth:`LegPlan.strays`). A leg's deadline is its time at the speed limits times the case studies' slack; each
 leg after a stop starts at the speed limit (the on-ramp is in the detour's time).
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
-from functools import partial
+from functools import cached_property
 
 import numpy as np
 import pandas as pd
@@ -193,17 +193,16 @@ def drive_trip(params: Params, route: pd.DataFrame, stations: list[Station], str
         # the car's rule heats for a charger set as the navigation's destination: the trip's end is none
         name = drive_name if stop or strategy != "nav-preheat" else "charger-heat"
         planned = stop.arrival_soc if stop else plan.arrival_soc
-        plan_at = partial(planned_socs, start_m=here, end_m=end, start_soc=state.soc, planned_soc=planned, per_m=per_m,
-                          pack=pack, speed_mps=max(state.speed_mps, 1.0))
+        leg_plan = LegPlan(here, end, state.soc, planned, per_m, pack, max(state.speed_mps, 1.0))
 
-        def strayed(st, plan_at=plan_at, here=here, end=end) -> str | None:
-            return DRIFT_REASON if strays(st.position_m, st.soc, plan_at(st.position_m), here, end) else None
+        def strayed(st, leg_plan=leg_plan) -> str | None:
+            return DRIFT_REASON if leg_plan.strays(st.position_m, st.soc) else None
 
         run = simulate(leg_params, _leg_scenario(route, replace(state, time_s=0.0), end, ambient_K, not legs, len(legs)),
                        make_strategy(name), stop_when=strayed)
         ts, arrived, s = run.timeseries, final_state(run), run.summary
         drift = s["end_reason"] == DRIFT_REASON   # the SoC met strayed from the plan's on the way: planned again here
-        planned_at = float(plan_at(arrived.position_m)) if drift else planned
+        planned_at = float(leg_plan.soc_at(arrived.position_m)) if drift else planned
         if drift:
             stop, end = None, arrived.position_m
         rows.append(pd.DataFrame({"trip_time_s": elapsed + ts["time_s"], "position_m": ts["position_m"],
@@ -234,16 +233,13 @@ def drive_trip(params: Params, route: pd.DataFrame, stations: list[Station], str
     return TripResult(strategy, legs, pd.concat(rows, ignore_index=True), notes)
 
 
-def planned_socs(x_m: np.ndarray, start_m: float, end_m: float, start_soc: float, planned_soc: float, per_m: float,
-                 pack: PackEnergy, speed_mps: float) -> np.ndarray:
-    """The plan's SoC along a leg at positions `x_m` (m): falling at the planner's consumption from `start_soc`, and by
-    what else the plan foresaw before `planned_soc` on arrival (a pre-heating's heat, the detour) over the rule's
-    lead time before the end, at `speed_mps`.
+@dataclass(frozen=True)
+class LegPlan:
+    """The plan's SoC along a leg: falling at the planner's consumption from the start, and by what else the plan
+    foresaw before its SoC on arrival (a pre-heating's heat, the detour) over the rule's lead time before the end.
 
-    Parameters
+    Attributes
     ----------
-    x_m : ndarray
-        Positions along the route, m.
     start_m, end_m : float
         Where the leg starts and where the plan ends it, m.
     start_soc, planned_soc : float
@@ -255,19 +251,38 @@ def planned_socs(x_m: np.ndarray, start_m: float, end_m: float, start_soc: float
     speed_mps : float
         The speed the lead time is read at, m/s.
     """
-    from ..control.baselines import NAV_PREHEAT_LEAD_S
 
-    driving = pack.after(start_soc, per_m * (x_m - start_m))
-    extra = pack.after(start_soc, per_m * (end_m - start_m)) - planned_soc
-    lead_m = max(min(NAV_PREHEAT_LEAD_S * speed_mps, end_m - start_m), 1.0)
-    return driving - extra * np.clip((x_m - (end_m - lead_m)) / lead_m, 0.0, 1.0)
+    start_m: float
+    end_m: float
+    start_soc: float
+    planned_soc: float
+    per_m: float
+    pack: PackEnergy
+    speed_mps: float
 
+    @cached_property
+    def _foreseen(self) -> tuple[float, float]:
+        """What the plan foresaw beyond driving (SoC), and the distance before the end it is spent over (m)."""
+        from ..control.baselines import NAV_PREHEAT_LEAD_S
 
-def strays(x_m, soc, plan_soc, start_m: float, end_m: float):
-    """Whether the SoC met (`soc` at `x_m`, m; scalars or arrays) is more than DRIFT_SOC from the plan's
-    (`plan_soc`, :func:`planned_socs`), more than DRIFT_END_M from either end of the leg (`start_m`, `end_m`, m)."""
-    x = np.asarray(x_m, float)
-    return (np.abs(np.asarray(soc, float) - plan_soc) > DRIFT_SOC) & (x > start_m + DRIFT_END_M) & (x < end_m - DRIFT_END_M)
+        extra = self.pack.after(self.start_soc, self.per_m * (self.end_m - self.start_m)) - self.planned_soc
+        return extra, max(min(NAV_PREHEAT_LEAD_S * self.speed_mps, self.end_m - self.start_m), 1.0)
+
+    def soc_at(self, x_m):
+        """The plan's SoC at positions `x_m` (m; a scalar or an array)."""
+        extra, lead_m = self._foreseen
+        x = np.asarray(x_m, float)
+        driving = self.pack.after(self.start_soc, self.per_m * (x - self.start_m))
+        return driving - extra * np.minimum(np.maximum((x - (self.end_m - lead_m)) / lead_m, 0.0), 1.0)
+
+    def strays(self, x_m, soc):
+        """Whether the SoC met (`soc` at `x_m`, m; scalars or arrays) is more than DRIFT_SOC from the plan's, more
+        than DRIFT_END_M from either end of the leg."""
+        x = np.asarray(x_m, float)
+        inside = (x > self.start_m + DRIFT_END_M) & (x < self.end_m - DRIFT_END_M)
+        if not inside.any():
+            return inside
+        return inside & (np.abs(np.asarray(soc, float) - self.soc_at(x)) > DRIFT_SOC)
 
 
 def consumption_J(summary: dict) -> float:

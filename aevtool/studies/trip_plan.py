@@ -20,6 +20,7 @@ from __future__ import annotations
 import itertools
 import math
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Callable
 
 import numpy as np
@@ -219,25 +220,31 @@ class PackEnergy:
         """A pack whose every unit of SoC holds `J_per_soc` J."""
         return cls((0.0, 1.0), (0.0, float(J_per_soc)))
 
+    @cached_property
+    def _curve(self) -> tuple[np.ndarray, np.ndarray, float, float]:
+        """The curve as arrays, the energy per SoC of its first step and of its steepest (J), taken once: the planner
+        and the trip's check on the way read it at every step."""
+        x, e = np.asarray(self.socs, float), np.asarray(self.energy_J, float)
+        return x, e, float(e[1] / x[1]), float(np.max(np.diff(e) / np.diff(x)))
+
     def after(self, soc, used_J):
         """The SoC left after the cells give `used_J` (J) from `soc` (either may be an array); below empty, at the
         energy per SoC of the curve's first step."""
-        e = np.interp(soc, self.socs, self.energy_J) - np.asarray(used_J, float)
-        slope = self.energy_J[1] / self.socs[1]
-        out = np.where(e >= 0.0, np.interp(e, self.energy_J, self.socs), e / slope)
+        x, energy, slope, _ = self._curve
+        e = np.interp(soc, x, energy) - np.asarray(used_J, float)
+        out = np.where(e >= 0.0, np.interp(e, energy, x), e / slope)
         return float(out) if np.ndim(out) == 0 else out
 
     def least_soc(self, hi: float, lo: float) -> float:
         """The least SoC any charge could add to hold the energy between SoC `lo` and `hi`: that energy at the curve's
         steepest (J per unit SoC at the highest OCV)."""
-        e, x = np.asarray(self.energy_J), np.asarray(self.socs)
-        steepest = float(np.max(np.diff(e) / np.diff(x)))
+        x, e, _, steepest = self._curve
         return float(np.interp(hi, x, e) - np.interp(lo, x, e)) / steepest
 
     def before(self, soc: float, used_J: float) -> float:
         """The SoC to start from to have `soc` left after the cells give `used_J` (J)."""
-        return float(np.interp(np.interp(soc, self.socs, self.energy_J) + used_J, self.energy_J, self.socs,
-                               right=math.inf))
+        x, e, _, _ = self._curve
+        return float(np.interp(np.interp(soc, x, e) + used_J, e, x, right=math.inf))
 
 
 def as_pack(pack) -> PackEnergy:
@@ -386,6 +393,7 @@ def brute_force_stops(stations: list[Station], length_m: float, energy_J_at, pac
     fastest = table.fastest_s_per_soc() if reserve >= table.arrival_socs[0] else 0.0
     heat = [heating_J(s) if heating_J else 0.0 for s in st]
     pack = as_pack(pack)
+    needs = [final_soc(s, length_m, energy_J_at, pack, per_m, reserve) for s in st]
     best = [math.inf, []]
 
     def search(i: int, soc: float, pos: float, cost: float, stops: list) -> None:
@@ -403,7 +411,7 @@ def brute_force_stops(stations: list[Station], length_m: float, energy_J_at, pac
             a = pack.after(soc, road_J + half_detour_J(s, per_m) + heat[j])
             if a < reserve - 1e-12:
                 continue
-            need = final_soc(s, length_m, energy_J_at, pack, per_m, reserve)
+            need = needs[j]
             for dep in grid + ((need,) if need <= grid[-1] and need not in grid else ()):
                 if dep <= a:
                     continue
